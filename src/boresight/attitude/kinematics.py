@@ -1,0 +1,63 @@
+"""Attitude kinematics for quaternions and MRPs ([SB] Eq. (4)).
+
+``omega`` is ``omega_BI_B``: the angular velocity of B relative to I, components in B. With the
+package convention (:mod:`boresight.attitude.quaternion`):
+
+* quaternions: ``q̇_BI = ½ q_BI ⊗ (0, ω)``;
+* MRPs, direct Eq. (4): ``σ̇ = ¼ [(1 − σ²) I + 2 [σ×] + 2 σ σᵀ] ω``;
+* MRPs, backward Eq. (4): ``ω = 4 [(1 − σ²) I − 2 [σ×] + 2 σ σᵀ] σ̇ / (1 + σ²)²``.
+
+The two MRP forms are exact inverses of each other for any σ (the bracket matrix B obeys
+``Bᵀ B = (1 + σ²)² I``).
+"""
+
+import numpy as np
+
+from .._checks import as_float64, check_finite
+from .quaternion import conj, quat_mul
+
+__all__ = [
+    "mrp_rate",
+    "omega_from_mrp_rate",
+    "omega_from_quat_rate",
+    "quat_rate",
+]
+
+
+def _vec3(x, name):
+    arr = as_float64(x, name, (3,))
+    check_finite(arr, name)
+    return arr
+
+
+def mrp_rate(sigma, omega):
+    """Direct [SB] Eq. (4): MRP rate σ̇ [1/s] from σ and ω [rad/s], shapes (..., 3)."""
+    s = _vec3(sigma, "sigma")
+    w = _vec3(omega, "omega")
+    s2 = np.sum(s * s, axis=-1, keepdims=True)
+    sw = np.sum(s * w, axis=-1, keepdims=True)
+    return 0.25 * ((1.0 - s2) * w + 2.0 * np.cross(s, w) + 2.0 * s * sw)  # [SB] Eq. (4), direct
+
+
+def omega_from_mrp_rate(sigma, sigma_dot):
+    """Backward [SB] Eq. (4): ω [rad/s] from σ and σ̇ [1/s], shapes (..., 3)."""
+    s = _vec3(sigma, "sigma")
+    sd = _vec3(sigma_dot, "sigma_dot")
+    s2 = np.sum(s * s, axis=-1, keepdims=True)
+    ssd = np.sum(s * sd, axis=-1, keepdims=True)
+    bracket = (1.0 - s2) * sd - 2.0 * np.cross(s, sd) + 2.0 * s * ssd
+    return 4.0 * bracket / (1.0 + s2) ** 2  # [SB] Eq. (4), backward
+
+
+def quat_rate(q, omega):
+    """Quaternion rate ``q̇ = ½ q ⊗ (0, ω)`` [1/s] for q_BI and omega_BI_B [rad/s]."""
+    w = _vec3(omega, "omega")
+    pure = np.concatenate([np.zeros((*w.shape[:-1], 1)), w], axis=-1)
+    return 0.5 * quat_mul(q, pure)
+
+
+def omega_from_quat_rate(q, q_dot):
+    """omega_BI_B [rad/s] from q_BI and its rate: ``ω = 2 vec(q* ⊗ q̇) / ‖q‖²``."""
+    q = as_float64(q, "q", (4,))
+    prod = quat_mul(conj(q), q_dot)
+    return 2.0 * prod[..., 1:] / np.sum(q * q, axis=-1, keepdims=True)

@@ -1,0 +1,68 @@
+"""Modified Rodrigues parameters (MRPs), [SB] Eq. (3).
+
+``sigma = v / (1 + q0)``; ``q0 = (1 − σ²)/(1 + σ²)``, ``v = 2σ/(1 + σ²)``. The MRP vector of a
+rotation by φ about e is ``tan(φ/4) e``.
+
+Shadow-set rule (RELIABILITY 7): :func:`mrp_from_quat` always returns the set with ``|σ| ≤ 1``,
+i.e. it applies Eq. (3) to the canonical quaternion (q0 ≥ 0); the other set is
+:func:`mrp_shadow`. Filters and splines never see a switch, because smoothing works on MRPs
+*relative to a nearby reference attitude* (:func:`mrp_relative`), which stay far below 1.
+"""
+
+import numpy as np
+
+from .._checks import as_float64, check_finite
+from ..errors import InputError
+from .quaternion import canonical, compose, conj
+
+__all__ = [
+    "mrp_from_quat",
+    "mrp_relative",
+    "mrp_shadow",
+    "quat_from_mrp",
+    "quat_from_mrp_relative",
+]
+
+
+def _mrp(sigma, name="sigma"):
+    s = as_float64(sigma, name, (3,))
+    check_finite(s, name)
+    return s
+
+
+def mrp_from_quat(q):
+    """MRPs ``sigma = v / (1 + q0)`` of the canonical quaternion ([SB] Eq. (3)); ``|sigma| ≤ 1``."""
+    q = canonical(q)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q[..., 1:] / (1.0 + q[..., :1])
+
+
+def quat_from_mrp(sigma):
+    """Canonical unit quaternion of MRPs ([SB] Eq. (3)); any finite ``sigma`` is accepted."""
+    s = _mrp(sigma)
+    s2 = np.sum(s * s, axis=-1, keepdims=True)
+    q = np.concatenate([(1.0 - s2) / (1.0 + s2), 2.0 * s / (1.0 + s2)], axis=-1)
+    return canonical(q)
+
+
+def mrp_shadow(sigma):
+    """The shadow MRP set ``−σ/|σ|²`` of the same rotation; the identity (σ = 0) has none."""
+    s = _mrp(sigma)
+    s2 = np.sum(s * s, axis=-1, keepdims=True)
+    if np.any(s2 == 0.0):
+        raise InputError("mrp_shadow: the identity rotation (sigma = 0) has no shadow set")
+    return -s / s2
+
+
+def mrp_relative(q_BI, q_RI):
+    """MRPs ``sigma_BR`` of attitude B relative to a reference attitude R (both relative to I).
+
+    ``q_BR = compose(q_BI, conj(q_RI))``; small when B stays near R, which is how smoothing keeps
+    clear of the shadow-set switch and of the 360° singularity.
+    """
+    return mrp_from_quat(compose(q_BI, conj(q_RI)))
+
+
+def quat_from_mrp_relative(sigma_BR, q_RI):
+    """Inverse of :func:`mrp_relative`: ``q_BI = compose(q(sigma_BR), q_RI)``, canonical."""
+    return canonical(compose(quat_from_mrp(sigma_BR), q_RI))

@@ -1,0 +1,302 @@
+"""Attitude quaternions: scalar first, passive, Hamilton product ([SB] Sec. 3; STYLE section 3).
+
+The one convention of the package, stated as identities (each one is a test):
+
+* ``q = (q0, q1, q2, q3)``, scalar first, float64, shape ``(..., 4)``.
+* ``dcm_from_quat(q_BI) == C_BI`` with ``v_B = C_BI @ v_I`` and
+  ``C(q) = (q0² − |v|²) I + 2 v vᵀ − 2 q0 [v×]`` — the paper's Λ of Eq. (2), Basilisk's β_BN and
+  CCSDS ``(QC, Q1, Q2, Q3)`` for a rotation from the inertial frame to the body.
+* ``compose(q_CB, q_BI) == quat_mul(q_BI, q_CB)`` (Hamilton product), so that
+  ``dcm_from_quat(compose(a, b)) == dcm_from_quat(a) @ dcm_from_quat(b)``.
+* ``quat_from_rotvec(phi)`` turns the frame by ``|phi|`` about ``phi``:
+  ``C = cos φ I + (1 − cos φ) e eᵀ − sin φ [e×]``.
+
+Single outputs are canonical (q0 ≥ 0); time series are made sign-continuous instead
+(:func:`make_continuous`).
+"""
+
+import numpy as np
+
+from .._checks import as_float64, check_finite, describe_index
+from ..errors import InputError
+
+__all__ = [
+    "NORM_ERROR_TOL",
+    "NORM_REPAIR_TOL",
+    "canonical",
+    "compose",
+    "conj",
+    "dcm_from_quat",
+    "identity_quat",
+    "make_continuous",
+    "normalize",
+    "quat_angle",
+    "quat_from_dcm",
+    "quat_from_rotvec",
+    "quat_mul",
+    "relative_angle",
+    "rotate",
+    "rotvec_from_quat",
+]
+
+NORM_REPAIR_TOL = 1e-6
+"""|‖q‖ − 1| above this is renormalized *and counted* (RELIABILITY 2)."""
+
+NORM_ERROR_TOL = 1e-3
+"""|‖q‖ − 1| above this is an error: such a quaternion points at a units or format bug."""
+
+DCM_REPAIR_TOL = 1e-12
+"""max |CᵀC − I| above this: the DCM is projected onto SO(3) (and counted)."""
+
+DCM_ERROR_TOL = 1e-6
+"""max |CᵀC − I| above this is an error (RELIABILITY 6)."""
+
+
+def _quat(q, name="q"):
+    arr = as_float64(q, name, (4,))
+    check_finite(arr, name)
+    return arr
+
+
+def identity_quat(shape=()):
+    """Identity quaternions ``(1, 0, 0, 0)`` of batch shape ``shape``."""
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    q = np.zeros((*shape, 4))
+    q[..., 0] = 1.0
+    return q
+
+
+def quat_mul(p, q):
+    """Hamilton product ``p ⊗ q`` of quaternions, broadcast over leading axes.
+
+    ``(p0 q0 − p·q,  p0 q + q0 p + p × q)``. To chain attitudes use :func:`compose`, which puts the
+    factors in reading order.
+    """
+    p = _quat(p, "p")
+    q = _quat(q, "q")
+    p0, pv = p[..., :1], p[..., 1:]
+    q0, qv = q[..., :1], q[..., 1:]
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., :1] = p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True)
+    out[..., 1:] = p0 * qv + q0 * pv + np.cross(pv, qv)
+    return out
+
+
+def compose(q_CB, q_BI):
+    """Attitude of C relative to I from q_CB and q_BI, in reading order: ``C_CI = C_CB @ C_BI``."""
+    return quat_mul(q_BI, q_CB)
+
+
+def conj(q):
+    """Conjugate ``(q0, −q1, −q2, −q3)``: the inverse rotation of a unit quaternion (q_BI → q_IB)."""
+    q = _quat(q)
+    out = -q
+    out[..., 0] = q[..., 0]
+    return out
+
+
+def normalize(q, *, t=None, name="q", return_count=False):
+    """Unit quaternions from telemetry, with the checks of RELIABILITY 1-2.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Scalar-first quaternions; float32 is upcast.
+    t : array_like, shape (...), optional
+        Time tags [s], used only to locate bad records in error messages.
+    name : str
+        Argument name for messages.
+    return_count : bool
+        Also return the number of records whose norm was off by more than ``NORM_REPAIR_TOL``.
+
+    Raises
+    ------
+    InputError
+        A NaN or infinite component (naming the record and its time), a zero norm, or a norm off
+        by more than ``NORM_ERROR_TOL`` (a units or format bug, not noise).
+    """
+    q = as_float64(q, name, (4,))
+    check_finite(q, name, t=t)
+    norm = np.linalg.norm(q, axis=-1)
+    dev = np.abs(norm - 1.0)
+    if np.any(dev > NORM_ERROR_TOL):
+        flat = np.flatnonzero(dev > NORM_ERROR_TOL)
+        where = describe_index(flat[0], norm.shape, t) if norm.shape else "the single record"
+        kind = "zero norm" if norm.flat[flat[0]] == 0 else f"norm {norm.flat[flat[0]]:.9g}"
+        raise InputError(
+            f"{name} at {where} has {kind}; unit quaternions are expected (|‖q‖−1| ≤ {NORM_ERROR_TOL:g})."
+            f" {flat.size} record(s) fail: check the column order, scaling or units of the source"
+        )
+    out = q / norm[..., None]
+    if return_count:
+        return out, int(np.count_nonzero(dev > NORM_REPAIR_TOL))
+    return out
+
+
+def canonical(q):
+    """The sign of each quaternion that has q0 > 0 (or, when q0 = 0, the first non-zero component > 0)."""
+    q = _quat(q)
+    lead = q[..., 0].copy()
+    for k in (1, 2, 3):
+        lead = np.where(lead == 0.0, q[..., k], lead)
+    return np.where((lead < 0.0)[..., None], -q, q)
+
+
+def make_continuous(q, *, axis=0, return_count=False):
+    """Flip signs along a time axis so that consecutive quaternions have a non-negative dot product.
+
+    The first sample keeps its sign. Returns the flipped series and, with ``return_count``, the
+    number of sign changes that were undone (RELIABILITY 4).
+    """
+    q = _quat(q)
+    if q.ndim < 2:
+        raise InputError(f"make_continuous needs a time series of shape (N, ..., 4), got {q.shape}")
+    ax = axis % (q.ndim - 1)
+    qm = np.moveaxis(q, ax, 0)
+    dots = np.sum(qm[1:] * qm[:-1], axis=-1)
+    flips = dots < 0.0
+    sign = np.ones(qm.shape[:-1])
+    sign[1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=0)
+    out = np.moveaxis(qm * sign[..., None], 0, ax)
+    if return_count:
+        return out, int(np.count_nonzero(flips))
+    return out
+
+
+def dcm_from_quat(q):
+    """Direction cosine matrix C(q), shape (..., 3, 3): ``dcm_from_quat(q_BI) == C_BI``.
+
+    ``C = ((q0² − |v|²) I + 2 v vᵀ − 2 q0 [v×]) / ‖q‖²``; the division makes the result an exact
+    rotation for quaternions that are not quite unit.
+    """
+    q = _quat(q)
+    q0, q1, q2, q3 = np.moveaxis(q, -1, 0)
+    n2 = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+    if np.any(n2 == 0.0):
+        raise InputError("dcm_from_quat got a zero quaternion; unit quaternions are expected")
+    C = np.empty((*q.shape[:-1], 3, 3))
+    C[..., 0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    C[..., 1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+    C[..., 2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    C[..., 0, 1] = 2.0 * (q1 * q2 + q0 * q3)
+    C[..., 1, 0] = 2.0 * (q1 * q2 - q0 * q3)
+    C[..., 1, 2] = 2.0 * (q2 * q3 + q0 * q1)
+    C[..., 2, 1] = 2.0 * (q2 * q3 - q0 * q1)
+    C[..., 2, 0] = 2.0 * (q1 * q3 + q0 * q2)
+    C[..., 0, 2] = 2.0 * (q1 * q3 - q0 * q2)
+    return C / n2[..., None, None]
+
+
+def _project_so3(C):
+    """Nearest rotation matrix in the Frobenius norm (polar decomposition by SVD)."""
+    U, _, Vt = np.linalg.svd(C)
+    d = np.sign(np.linalg.det(U @ Vt))
+    U = U.copy()
+    U[..., :, 2] *= d[..., None]
+    return U @ Vt
+
+
+def quat_from_dcm(C, *, return_count=False):
+    """Canonical quaternion of a direction cosine matrix: ``quat_from_dcm(C_BI) == q_BI``.
+
+    Robust at all angles (Shepperd's choice of the largest of 1 + tr C and 1 + 2 C_kk − tr C).
+    A matrix that departs from orthonormality by more than ``DCM_REPAIR_TOL`` is first projected onto
+    SO(3) by SVD (counted; ``return_count`` returns the count); by more than ``DCM_ERROR_TOL``, or
+    with a negative determinant, it is an error (RELIABILITY 6).
+    """
+    C = as_float64(C, "C", (3, 3))
+    check_finite(C, "C", components=2)
+    dev = np.abs(np.swapaxes(C, -1, -2) @ C - np.eye(3)).max(axis=(-1, -2))
+    det = np.linalg.det(C)
+    if np.any(dev > DCM_ERROR_TOL) or np.any(det < 0):
+        bad = (dev > DCM_ERROR_TOL) | (det < 0)
+        first = int(np.flatnonzero(bad)[0])
+        where = describe_index(first, dev.shape) if dev.shape else "the single matrix"
+        raise InputError(
+            f"C at {where} is not a rotation matrix (max |CᵀC − I| = {dev.flat[first]:.3g},"
+            f" det = {det.flat[first]:.6g}); tolerance {DCM_ERROR_TOL:g}. Check transposition and units"
+        )
+    repair = dev > DCM_REPAIR_TOL
+    n_repaired = int(np.count_nonzero(repair))
+    if n_repaired:
+        C = np.where(repair[..., None, None], _project_so3(C), C)
+    c11, c22, c33 = C[..., 0, 0], C[..., 1, 1], C[..., 2, 2]
+    tr = c11 + c22 + c33
+    # Rows of the symmetric matrix 4 q qᵀ; the row with the largest diagonal is the best conditioned.
+    rows = np.stack(
+        [
+            np.stack([1 + tr, C[..., 1, 2] - C[..., 2, 1], C[..., 2, 0] - C[..., 0, 2], C[..., 0, 1] - C[..., 1, 0]], -1),
+            np.stack([C[..., 1, 2] - C[..., 2, 1], 1 + 2 * c11 - tr, C[..., 0, 1] + C[..., 1, 0], C[..., 0, 2] + C[..., 2, 0]], -1),
+            np.stack([C[..., 2, 0] - C[..., 0, 2], C[..., 0, 1] + C[..., 1, 0], 1 + 2 * c22 - tr, C[..., 1, 2] + C[..., 2, 1]], -1),
+            np.stack([C[..., 0, 1] - C[..., 1, 0], C[..., 0, 2] + C[..., 2, 0], C[..., 1, 2] + C[..., 2, 1], 1 + 2 * c33 - tr], -1),
+        ],
+        axis=-2,
+    )
+    diag = np.stack([1 + tr, 1 + 2 * c11 - tr, 1 + 2 * c22 - tr, 1 + 2 * c33 - tr], axis=-1)
+    k = np.argmax(diag, axis=-1)
+    q = np.take_along_axis(rows, k[..., None, None], axis=-2)[..., 0, :]
+    q = canonical(q / np.linalg.norm(q, axis=-1, keepdims=True))
+    if return_count:
+        return q, n_repaired
+    return q
+
+
+def quat_from_rotvec(phi):
+    """Quaternion of the rotation vector ``phi`` [rad], shape (..., 3) → (..., 4).
+
+    The frame turns by ``|phi|`` about ``phi``: ``(cos(|phi|/2), sin(|phi|/2) phi/|phi|)``, with the
+    series of sin(x/2)/x near zero.
+    """
+    phi = as_float64(phi, "phi", (3,))
+    check_finite(phi, "phi")
+    theta = np.linalg.norm(phi, axis=-1)
+    small = theta < 1e-4
+    half_sinc = np.where(
+        small, 0.5 - theta**2 / 48.0 + theta**4 / 3840.0, np.sin(0.5 * theta) / np.where(small, 1.0, theta)
+    )
+    return np.concatenate([np.cos(0.5 * theta)[..., None], half_sinc[..., None] * phi], axis=-1)
+
+
+def rotvec_from_quat(q):
+    """Rotation vector [rad] of the short rotation, angle in [0, π]: inverse of :func:`quat_from_rotvec`.
+
+    The angle is ``2 atan2(|v|, |q0|)`` (accurate at all angles); near zero the series of
+    atan(x)/x is used.
+    """
+    q = canonical(_quat(q))
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q0 = q[..., 0]
+    v = q[..., 1:]
+    n = np.linalg.norm(v, axis=-1)
+    x = n / np.where(q0 > 0, q0, 1.0)
+    small = (x < 1e-4) & (q0 > 0)
+    safe_n = np.where(n > 0, n, 1.0)
+    scale = np.where(
+        small,
+        2.0 / np.where(q0 > 0, q0, 1.0) * (1.0 - x**2 / 3.0 + x**4 / 5.0),
+        2.0 * np.arctan2(n, q0) / safe_n,
+    )
+    return scale[..., None] * v
+
+
+def quat_angle(q):
+    """Rotation angle [rad] in [0, π] of each quaternion (2 atan2(|v|, |q0|), exact near 0 and π)."""
+    q = _quat(q)
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+
+
+def relative_angle(q_a, q_b):
+    """Angle [rad] of the rotation between two attitudes of the same frame pair (sign-blind)."""
+    return quat_angle(compose(q_a, conj(q_b)))
+
+
+def rotate(q_BI, v_I):
+    """Components in B of vectors given in I: ``v_B = C_BI @ v_I``, broadcast over leading axes."""
+    q = _quat(q_BI, "q_BI")
+    v = as_float64(v_I, "v_I", (3,))
+    q0 = q[..., :1]
+    u = q[..., 1:]
+    n2 = np.sum(q * q, axis=-1, keepdims=True)
+    out = (q0 * q0 - np.sum(u * u, -1, keepdims=True)) * v
+    out = out + 2.0 * np.sum(u * v, -1, keepdims=True) * u - 2.0 * q0 * np.cross(u, v)
+    return out / n2
