@@ -1,0 +1,46 @@
+"""Run every ``benchmarks/bench_*.py`` module and print one table (``make bench``).
+
+Each module defines ``run(quick: bool) -> list[dict]`` built with ``_timing.row``. Ratios are
+measured in one run on one machine; compare them, not absolute times, across machines.
+Usage: ``python benchmarks/run.py [--quick] [--json FILE] [names...]``.
+"""
+
+import argparse
+import importlib
+import json
+import pathlib
+import platform
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="bench module names without the bench_ prefix")
+    parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke run")
+    parser.add_argument("--json", type=pathlib.Path, help="also write the rows to this JSON file")
+    args = parser.parse_args(argv)
+    sys.path.insert(0, str(HERE))
+    modules = sorted(p.stem for p in HERE.glob("bench_*.py"))
+    if args.names:
+        modules = [m for m in modules if m.removeprefix("bench_") in args.names]
+    rows = []
+    print(f"python {platform.python_version()} on {platform.machine()}, quick={args.quick}")
+    print(f"{'benchmark':58s} {'ours':>11s} {'baseline':>11s} {'ratio':>8s}  baseline / note")
+    for name in modules:
+        for r in importlib.import_module(name).run(args.quick):
+            r["module"] = name
+            rows.append(r)
+            base = "" if r["baseline_s"] is None else f"{r['baseline_s'] * 1e3:9.3f}ms"
+            ratio = "" if r["ratio"] is None else f"{r['ratio']:7.1f}x"
+            print(f"{r['name']:58s} {r['ours_s'] * 1e3:9.3f}ms {base:>11s} {ratio:>8s}  {r['baseline']} {r['note']}")
+            sys.stdout.flush()
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
