@@ -19,4 +19,11 @@ def best_time(fn, *, repeat=5, number=1):
 def row(name, ours_s, baseline_s=None, baseline="", note=""):
     """One result row; ``ratio`` is baseline time over ours (> 1: ours is faster)."""
     ratio = None if baseline_s is None else baseline_s / ours_s
-    return {"name": name, "ours_s": ours_s, "baseline": baseline, "baseline_s": baseline_s, "ratio": ratio, "note": note}
+    return {
+        "name": name,
+        "ours_s": ours_s,
+        "baseline": baseline,
+        "baseline_s": baseline_s,
+        "ratio": ratio,
+        "note": note,
+    }

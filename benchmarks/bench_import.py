@@ -10,7 +10,11 @@ def _import_time(statement, repeat):
     best = float("inf")
     for _ in range(repeat):
         out = subprocess.run(
-            [sys.executable, "-c", f"import time; t0 = time.perf_counter(); {statement}; print(time.perf_counter() - t0)"],
+            [
+                sys.executable,
+                "-c",
+                f"import time; t0 = time.perf_counter(); {statement}; print(time.perf_counter() - t0)",
+            ],
             check=True,
             capture_output=True,
             text=True,
@@ -21,7 +25,9 @@ def _import_time(statement, repeat):
 
 def run(quick):
     repeat = 3 if quick else 7
-    rows = [row("import boresight (fresh interpreter, target < 0.3 s)", _import_time("import boresight", repeat))]
+    rows = [
+        row("import boresight (fresh interpreter, target < 0.3 s)", _import_time("import boresight", repeat))
+    ]
     rows.append(
         row(
             "import boresight.attitude + boresight.smoothing",

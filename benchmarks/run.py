@@ -34,7 +34,8 @@ def main(argv=None):
             rows.append(r)
             base = "" if r["baseline_s"] is None else f"{r['baseline_s'] * 1e3:9.3f}ms"
             ratio = "" if r["ratio"] is None else f"{r['ratio']:7.1f}x"
-            print(f"{r['name']:58s} {r['ours_s'] * 1e3:9.3f}ms {base:>11s} {ratio:>8s}  {r['baseline']} {r['note']}")
+            ours = f"{r['ours_s'] * 1e3:9.3f}ms"
+            print(f"{r['name']:58s} {ours} {base:>11s} {ratio:>8s}  {r['baseline']} {r['note']}")
             sys.stdout.flush()
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -32,9 +32,15 @@ def _parser():
     )
     parser.add_argument("--version", action="version", version=f"boresight {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the built-in showcase on synthetic data (no input files, offline)")
-    demo.add_argument("-o", "--output", metavar="DIR", help="also write the showcase numbers to DIR/showcase.json")
-    demo.add_argument("--seed", type=int, default=20260320, help="seed of every random draw (default: %(default)s)")
+    demo = sub.add_parser(
+        "demo", help="run the built-in showcase on synthetic data (no input files, offline)"
+    )
+    demo.add_argument(
+        "-o", "--output", metavar="DIR", help="also write the showcase numbers to DIR/showcase.json"
+    )
+    demo.add_argument(
+        "--seed", type=int, default=20260320, help="seed of every random draw (default: %(default)s)"
+    )
     demo.set_defaults(func=_demo)
     return parser
 
