@@ -12,6 +12,8 @@ InputError
     Also a ``ValueError`` so that generic callers can catch it as one.
 DataRangeError
     A query outside the data, or inside a gap, without an explicit extrapolation bound.
+ParseError
+    A malformed or inconsistent input file; names the file, line, column/field and the text.
 
 Warnings
 --------
@@ -33,6 +35,7 @@ __all__ = [
     "DataRepairWarning",
     "GeometryWarning",
     "InputError",
+    "ParseError",
 ]
 
 
@@ -46,6 +49,32 @@ class InputError(BoresightError, ValueError):
 
 class DataRangeError(InputError):
     """A query time outside the data or inside a gap, with no explicit extrapolation bound."""
+
+
+class ParseError(InputError):
+    """A malformed or inconsistent input file (RELIABILITY 23-24).
+
+    The message reads ``FILE:LINE: field FIELD: problem (text: '...')``; the parts are also kept as
+    attributes so that reports can list them.
+    """
+
+    def __init__(self, problem, *, path=None, line=None, field=None, text=None):
+        self.problem = problem
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.field = field
+        self.text = text
+        where = self.path or "<input>"
+        if line is not None:
+            where += f":{line}"
+        msg = f"{where}: "
+        if field is not None:
+            msg += f"field {field}: "
+        msg += problem
+        if text is not None:
+            shown = text if len(text) <= 120 else text[:117] + "..."
+            msg += f" (text: {shown!r})"
+        super().__init__(msg)
 
 
 class BoresightWarning(UserWarning):
