@@ -31,18 +31,34 @@ def _mrp(sigma, name="sigma"):
 
 
 def mrp_from_quat(q):
-    """MRPs ``sigma = v / (1 + q0)`` of the canonical quaternion ([SB] Eq. (3)); ``|sigma| ≤ 1``."""
-    q = canonical(q)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return q[..., 1:] / (1.0 + q[..., :1])
+    """MRPs ``sigma = v / (1 + q0)`` of the canonical quaternion ([SB] Eq. (3)); ``|sigma| ≤ 1``.
+
+    Computed as ``sign(q0) v / (‖q‖ + |q0|)``, which is Eq. (3) for ``q/‖q‖`` made canonical,
+    without forming either.
+    """
+    q = as_float64(q, "q", (4,))
+    check_finite(q, "q")
+    q0 = q[..., :1]
+    norm = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+    sign = np.where(q0 < 0.0, -1.0, 1.0)
+    at_pi = q0 == 0.0
+    if np.any(at_pi):  # exactly 180°: both sets have |σ| = 1; follow the canonical sign rule
+        kept = np.all(canonical(q) == q, axis=-1, keepdims=True)
+        sign = np.where(at_pi, np.where(kept, 1.0, -1.0), sign)
+    return q[..., 1:] * (sign / (norm + np.abs(q0)))
 
 
 def quat_from_mrp(sigma):
     """Canonical unit quaternion of MRPs ([SB] Eq. (3)); any finite ``sigma`` is accepted."""
     s = _mrp(sigma)
-    s2 = np.sum(s * s, axis=-1, keepdims=True)
-    q = np.concatenate([(1.0 - s2) / (1.0 + s2), 2.0 * s / (1.0 + s2)], axis=-1)
-    return canonical(q)
+    s2 = np.einsum("...i,...i->...", s, s)[..., None]
+    q = np.empty((*s.shape[:-1], 4))
+    q[..., :1] = (1.0 - s2) / (1.0 + s2)
+    q[..., 1:] = (2.0 / (1.0 + s2)) * s
+    shadow = s2[..., 0] >= 1.0
+    if np.any(shadow):  # a shadow set gives q0 ≤ 0: return the canonical sign
+        q[shadow] = canonical(q[shadow])
+    return q
 
 
 def mrp_shadow(sigma):

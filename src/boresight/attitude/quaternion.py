@@ -136,10 +136,12 @@ def normalize(q, *, t=None, name="q", return_count=False):
 def canonical(q):
     """The sign of each quaternion that has q0 > 0 (or, when q0 = 0, the first non-zero component > 0)."""
     q = _quat(q)
-    lead = q[..., 0].copy()
-    for k in (1, 2, 3):
-        lead = np.where(lead == 0.0, q[..., k], lead)
-    return np.where((lead < 0.0)[..., None], -q, q)
+    lead = q[..., 0]
+    if np.any(lead == 0.0):  # exactly 180°: the first non-zero vector component decides
+        lead = lead.copy()
+        for k in (1, 2, 3):
+            lead = np.where(lead == 0.0, q[..., k], lead)
+    return q * np.where(lead < 0.0, -1.0, 1.0)[..., None]
 
 
 def make_continuous(q, *, axis=0, return_count=False):
