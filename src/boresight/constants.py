@@ -10,8 +10,11 @@ __all__ = [
     "ARCMIN",
     "ARCSEC",
     "DEG",
+    "EARTH_ROTATION_RATE_RAD_S",
     "MAS",
     "SPEED_OF_LIGHT_M_S",
+    "WGS84_A_M",
+    "WGS84_F",
 ]
 
 DEG = math.pi / 180.0
@@ -28,3 +31,15 @@ MAS = ARCSEC / 1000.0
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0
 """Speed of light in vacuum, m/s (exact by the SI definition of the metre, BIPM 2019)."""
+
+WGS84_A_M = 6_378_137.0
+"""WGS84 ellipsoid semi-major (equatorial) axis, m (NIMA TR8350.2, 3rd ed. 2000, Table 3.1;
+the value ERFA's ``gd2gc(1, ...)`` uses)."""
+
+WGS84_F = 1.0 / 298.257223563
+"""WGS84 ellipsoid flattening (NIMA TR8350.2, 3rd ed. 2000, Table 3.1)."""
+
+EARTH_ROTATION_RATE_RAD_S = 7.292115e-5
+"""Nominal mean angular velocity of the Earth, rad/s (WGS84, NIMA TR8350.2 Table 3.1; IERS
+Conventions 2010 Table 1.1). ``boresight.frames.earth`` uses the Earth-rotation-angle rate
+2π·1.00273781191135448/86400 = 7.2921150e-5 rad/s (IERS Conventions 2010 Eq. 5.15) instead."""

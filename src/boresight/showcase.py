@@ -127,6 +127,10 @@ def run_showcase(seed=20260320):
     return ShowcaseResult(seed=int(seed), **_smoother_experiment(rng), **_window_experiment(rng))
 
 
+def _line(label, a, b):
+    return f"   {label:28s}{a:12.3f}{b:12.3f}"
+
+
 def format_showcase(r):
     """Plain-text report of a :class:`ShowcaseResult`."""
     return "\n".join(
@@ -135,17 +139,19 @@ def format_showcase(r):
             "",
             f"1. Attitude smoother: {r.n_tracker_samples} tracker samples over {SCAN_DURATION_S:.0f} s"
             f" at {TRACKER_RATE_HZ:g} Hz, scan {SCAN_RATE / DEG:g} deg/s about pitch;"
-            f" {r.n_sign_flips_undone} sign flips undone; SG window {SMOOTHER_WINDOW} samples, order {SMOOTHER_ORDER}",
+            f" {r.n_sign_flips_undone} sign flips undone;",
+            f"   SG window {SMOOTHER_WINDOW} samples, order {SMOOTHER_ORDER}",
             f"   {'':28s}{'raw noise':>12s}{'smoothed':>12s}   (RMS, arcsec)",
-            f"   {'cross-boresight, per axis':28s}{r.raw_cross_rms_arcsec:12.3f}{r.smoothed_cross_rms_arcsec:12.3f}",
-            f"   {'about the boresight':28s}{r.raw_roll_rms_arcsec:12.3f}{r.smoothed_roll_rms_arcsec:12.3f}",
-            f"   rate error RMS {r.rate_error_rms_arcsec_s:.3f} arcsec/s (scan rate {r.scan_rate_arcsec_s:.1f} arcsec/s)",
+            _line("cross-boresight, per axis", r.raw_cross_rms_arcsec, r.smoothed_cross_rms_arcsec),
+            _line("about the boresight", r.raw_roll_rms_arcsec, r.smoothed_roll_rms_arcsec),
+            f"   rate error RMS {r.rate_error_rms_arcsec_s:.3f} arcsec/s"
+            f" (scan rate {r.scan_rate_arcsec_s:.1f} arcsec/s)",
             "",
-            f"2. Window QUEST: {r.n_windows} snapshot windows of {r.stars_per_window} stars in a 1.3 x 1.3 deg"
-            f" field, centroid noise {CENTROID_SIGMA / ARCSEC:g} arcsec",
+            f"2. Window QUEST: {r.n_windows} snapshot windows of {r.stars_per_window} stars in a 1.3 x 1.3"
+            f" deg field, centroid noise {CENTROID_SIGMA / ARCSEC:g} arcsec",
             f"   {'':28s}{'error RMS':>12s}{'QUEST sigma':>12s}   (arcsec)",
-            f"   {'tilt of v1, per axis (de)':28s}{r.tilt_rms_arcsec:12.3f}{r.tilt_sigma_rms_arcsec:12.3f}",
-            f"   {'twist about v1 (dx)':28s}{r.twist_rms_arcsec:12.3f}{r.twist_sigma_rms_arcsec:12.3f}",
+            _line("tilt of v1, per axis (de)", r.tilt_rms_arcsec, r.tilt_sigma_rms_arcsec),
+            _line("twist about v1 (dx)", r.twist_rms_arcsec, r.twist_sigma_rms_arcsec),
             f"   twist/tilt = {r.twist_rms_arcsec / r.tilt_rms_arcsec:.0f} (the small field's lever arm);"
             f" mean NEES {r.mean_nees:.3f} (3 for an honest covariance)",
         ]

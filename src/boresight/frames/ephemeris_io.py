@@ -1,0 +1,701 @@
+"""Orbit ephemeris files: the boresight orbit CSV and CCSDS OEM (KVN), readers and writers.
+
+Both readers return an :class:`~boresight.frames.orbit.EphemerisTable` (geocentric, GCRS axes, SI)
+and reject malformed input with one error type, :class:`~boresight.errors.ParseError`, naming the
+file, line, field and text (RELIABILITY 23-24). A UTF-8 byte-order mark at the start and CRLF line
+endings are accepted and stripped; any other byte that is not UTF-8 is an error. Numbers must be
+plain decimal literals (no ``nan``/``inf``/``_``), finite, with ``|x| ≤ 1e12 m`` and ``|v| ≤ 1e6 m/s``.
+Time tags must be strictly increasing: a repeated or earlier epoch names both lines (RELIABILITY 8).
+
+Orbit CSV (DESIGN section 7), format version 1
+-----------------------------------------------
+A header block of ``# key: value`` lines, then the column line, then one record per line::
+
+    # format: boresight-orbit-csv
+    # format_version: 1
+    # time_scale: UTC
+    # epoch: 2026-03-20T00:00:00.000000000Z
+    # frame: GCRS
+    # center: EARTH
+    # object_name: TELESCOPE-1
+    t_s,x_I_m,y_I_m,z_I_m,vx_I_m_s,vy_I_m_s,vz_I_m_s
+    0.0,6853136.6,0.0,0.0,0.0,-968.4,7560.5
+
+Keys: ``format`` (= ``boresight-orbit-csv``), ``format_version`` (= ``1``), ``time_scale`` (UTC, TAI,
+TT or TDB: the scale of ``epoch``; ``t_s`` are elapsed SI seconds after it), ``epoch`` (ISO-8601 in
+that scale, ``Z`` only for UTC) and ``frame`` (= ``GCRS``) are mandatory; ``center`` (= ``EARTH``) and
+``object_name`` are optional. Any other key is an error. Lines starting ``##`` are free comments
+anywhere; blank lines are skipped. Columns are exactly the seven above (metres, m/s).
+
+CCSDS OEM (KVN), versions 2.0 and 3.0 (CCSDS 502.0-B-2/-3)
+----------------------------------------------------------
+Header: ``CCSDS_OEM_VERS`` (first keyword), ``CREATION_DATE``, ``ORIGINATOR``, optional ``MESSAGE_ID``,
+``CLASSIFICATION``. Each segment: ``META_START`` ... ``META_STOP`` with ``OBJECT_NAME``, ``CENTER_NAME``
+(must be EARTH), ``REF_FRAME``, ``TIME_SYSTEM``, ``START_TIME``, ``STOP_TIME`` mandatory and
+``OBJECT_ID``, ``REF_FRAME_EPOCH``, ``USEABLE_START_TIME``, ``USEABLE_STOP_TIME``, ``INTERPOLATION``,
+``INTERPOLATION_DEGREE`` optional; then data lines ``epoch x y z x_dot y_dot z_dot [x_ddot y_ddot
+z_ddot]`` in km, km/s (accelerations are read and ignored), and optional
+``COVARIANCE_START``/``COVARIANCE_STOP`` blocks, skipped and counted (``metadata["covariance_blocks"]``).
+``COMMENT`` lines are allowed anywhere. Epochs are ``YYYY-MM-DDThh:mm:ss[.f]`` or ``YYYY-DDDThh:mm:ss[.f]``
+with an optional ``Z``.
+
+* REF_FRAME: ``GCRF`` is I. ``ICRF`` (Earth-centred) is taken as I: GCRS axes are ICRS-aligned by
+  construction. ``EME2000`` (mean equator and equinox of J2000) is rotated to GCRS with the IAU 2006
+  frame bias matrix (``erfa.bp06``, ~23 mas, ~0.8 m at 7000 km). Anything else is refused.
+* TIME_SYSTEM: UTC, TAI, TT or TDB; the table epoch is the first record in that scale.
+* Several segments are concatenated when they agree on object, centre, frame and time system;
+  epochs must increase across them too; ``max_gap_s`` of the table still splits gaps.
+* Every data epoch must lie within its segment's ``START_TIME`` .. ``STOP_TIME``.
+"""
+
+import calendar
+import pathlib
+import re
+import warnings
+from datetime import UTC, datetime
+
+import numpy as np
+
+from ..errors import InputError, ParseError
+from ..io.atomic import write_text_atomic
+from .orbit import EphemerisTable
+from .time import SECONDS_PER_DAY, Epoch
+
+__all__ = ["CSV_COLUMNS", "read_oem", "read_orbit_csv", "write_oem", "write_orbit_csv"]
+
+CSV_COLUMNS = ("t_s", "x_I_m", "y_I_m", "z_I_m", "vx_I_m_s", "vy_I_m_s", "vz_I_m_s")
+CSV_FORMAT = "boresight-orbit-csv"
+CSV_VERSION = "1"
+_TIME_SCALES = ("UTC", "TAI", "TT", "TDB")
+_MAX_POS_M = 1e12
+_MAX_VEL_M_S = 1e6
+_MAX_T_S = 1e11
+_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+_KVN = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
+_OEM_EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2}(?:\.\d{0,15})?)Z?$")
+_MAX_LINE = 10_000
+
+
+def _lines(path):
+    """Text lines of ``path``: UTF-8 (BOM stripped), ``\\n`` or ``\\r\\n`` endings."""
+    try:
+        data = pathlib.Path(path).read_bytes()
+    except OSError as exc:
+        raise ParseError(f"cannot read file: {exc.strerror}", path=path) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()  # the final newline ends the last line
+    out = []
+    for k, ln in enumerate(lines, start=1):
+        if ln.endswith("\r"):
+            ln = ln[:-1]
+        if len(ln) > _MAX_LINE:
+            raise ParseError(f"line longer than {_MAX_LINE} characters", path=path, line=k, text=ln[:80])
+        if "\x00" in ln or "\r" in ln:
+            raise ParseError("control character in line", path=path, line=k, text=ln)
+        out.append(ln)
+    return out
+
+
+def _number(tok, *, path, line, field, text, bound):
+    tok = tok.strip()
+    if not _NUMBER.match(tok):
+        raise ParseError(
+            f"expected a decimal number, got {tok!r}", path=path, line=line, field=field, text=text
+        )
+    x = float(tok)
+    if not np.isfinite(x) or abs(x) > bound:
+        raise ParseError(
+            f"number {tok!r} is out of range (|value| <= {bound:g})",
+            path=path,
+            line=line,
+            field=field,
+            text=text,
+        )
+    return x
+
+
+def _check_records(t, lines, path, what="t_s"):
+    """Strictly increasing times; else a ParseError naming both lines."""
+    dt = np.diff(t)
+    if np.any(~(dt > 0)):
+        k = int(np.flatnonzero(~(dt > 0))[0])
+        kind = "duplicates" if dt[k] == 0 else "is earlier than"
+        raise ParseError(
+            f"time tag {kind} the previous record at line {lines[k]} ({what} must be strictly increasing)",
+            path=path,
+            line=lines[k + 1],
+            field=what,
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# CSV
+
+
+def read_orbit_csv(path, *, nodes=4, max_gap_s=None):
+    """Read a boresight orbit CSV (format in the module docstring) into an EphemerisTable.
+
+    Parameters
+    ----------
+    path : str or path-like
+    nodes, max_gap_s
+        Passed to :class:`~boresight.frames.orbit.EphemerisTable`.
+
+    Raises
+    ------
+    ParseError
+        Any malformation, naming file, line, field and text.
+    """
+    lines = _lines(path)
+    header = {}
+    header_line = {}
+    known = {"format", "format_version", "time_scale", "epoch", "frame", "center", "object_name"}
+    rows, row_lines = [], []
+    columns_seen = False
+    for k, ln in enumerate(lines, start=1):
+        s = ln.strip()
+        if not s or s.startswith("##"):
+            continue
+        if s.startswith("#"):
+            if columns_seen:
+                raise ParseError("header line after the column line", path=path, line=k, text=ln)
+            key, sep, value = s[1:].partition(":")
+            key, value = key.strip(), value.strip()
+            if not sep or not key:
+                raise ParseError(
+                    "expected '# key: value' (free comments start with '##')", path=path, line=k, text=ln
+                )
+            if key not in known:
+                raise ParseError(
+                    f"unknown header key (known: {', '.join(sorted(known))})",
+                    path=path,
+                    line=k,
+                    field=key,
+                    text=ln,
+                )
+            if key in header:
+                raise ParseError(
+                    f"header key repeated (first at line {header_line[key]})",
+                    path=path,
+                    line=k,
+                    field=key,
+                    text=ln,
+                )
+            header[key], header_line[key] = value, k
+            continue
+        if not columns_seen:
+            cols = [c.strip() for c in s.split(",")]
+            if len(cols) != len(CSV_COLUMNS):
+                raise ParseError(
+                    f"expected {len(CSV_COLUMNS)} columns {','.join(CSV_COLUMNS)}, got {len(cols)}",
+                    path=path,
+                    line=k,
+                    text=ln,
+                )
+            for j, (got, want) in enumerate(zip(cols, CSV_COLUMNS, strict=True), start=1):
+                if got != want:
+                    raise ParseError(
+                        f"expected column name {want!r} (names carry frame and unit), got {got!r}",
+                        path=path,
+                        line=k,
+                        field=f"column {j}",
+                        text=ln,
+                    )
+            columns_seen = True
+            _check_csv_header(header, header_line, path, k)
+            continue
+        toks = s.split(",")
+        if len(toks) != len(CSV_COLUMNS):
+            raise ParseError(
+                f"expected {len(CSV_COLUMNS)} comma-separated values, got {len(toks)}",
+                path=path,
+                line=k,
+                text=ln,
+            )
+        bounds = (_MAX_T_S, _MAX_POS_M, _MAX_POS_M, _MAX_POS_M, _MAX_VEL_M_S, _MAX_VEL_M_S, _MAX_VEL_M_S)
+        rows.append(
+            [
+                _number(tok, path=path, line=k, field=name, text=ln, bound=b)
+                for tok, name, b in zip(toks, CSV_COLUMNS, bounds, strict=True)
+            ]
+        )
+        row_lines.append(k)
+    if not columns_seen:
+        _check_csv_header(header, header_line, path, len(lines))
+        raise ParseError(f"no column line {','.join(CSV_COLUMNS)}", path=path, line=len(lines))
+    if len(rows) < 2:
+        raise ParseError(f"need at least 2 records, got {len(rows)}", path=path, line=len(lines))
+    data = np.array(rows)
+    _check_records(data[:, 0], row_lines, path)
+    epoch = _csv_epoch(header, header_line, path)
+    meta = {
+        "format_version": header["format_version"],
+        "object_name": header.get("object_name"),
+        "lines": tuple(row_lines),
+    }
+    return EphemerisTable(
+        epoch,
+        data[:, 0],
+        data[:, 1:4],
+        data[:, 4:7],
+        nodes=nodes,
+        max_gap_s=max_gap_s,
+        source=str(path),
+        metadata=meta,
+    )
+
+
+def _check_csv_header(header, header_line, path, line):
+    for key in ("format", "format_version", "time_scale", "epoch", "frame"):
+        if key not in header:
+            raise ParseError(
+                f"missing mandatory header key '# {key}: ...' before the column line",
+                path=path,
+                line=line,
+                field=key,
+            )
+    checks = (
+        ("format", (CSV_FORMAT,)),
+        ("format_version", (CSV_VERSION,)),
+        ("time_scale", _TIME_SCALES),
+        ("frame", ("GCRS",)),
+        ("center", ("EARTH",)),
+    )
+    for key, allowed in checks:
+        if key in header and header[key] not in allowed:
+            raise ParseError(
+                f"expected one of {', '.join(allowed)}, got {header[key]!r}",
+                path=path,
+                line=header_line[key],
+                field=key,
+                text=header[key],
+            )
+    _csv_epoch(header, header_line, path)
+
+
+def _csv_epoch(header, header_line, path):
+    try:
+        epoch, problems = _quiet(Epoch.from_iso, header["epoch"], header["time_scale"])
+    except (InputError, ValueError) as exc:
+        problems = [str(exc)]
+    if problems:
+        raise ParseError(
+            f"invalid epoch: {problems[0]}",
+            path=path,
+            line=header_line["epoch"],
+            field="epoch",
+            text=header["epoch"],
+        )
+    return epoch
+
+
+def _quiet(fn, *args):
+    """Call ``fn``, returning ``(result, messages)`` of the warnings it raised, ERFA's 'dubious year'
+    (leap seconds after the installed table's horizon are assumed unchanged) excepted."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args)
+    return out, [str(w.message) for w in caught if "dubious year" not in str(w.message)]
+
+
+def write_orbit_csv(path, table, *, object_name=None):
+    """Write an EphemerisTable as a boresight orbit CSV, atomically; exact float round trip.
+
+    The epoch is written as ISO-8601 with 9 decimals in the table epoch's scale (UTC, TAI, TT or
+    TDB); values with ``repr`` (shortest exact round trip).
+    """
+    scale = table.epoch.scale
+    if scale not in _TIME_SCALES:
+        raise InputError(f"write_orbit_csv: epoch scale {scale} cannot be written; use one of {_TIME_SCALES}")
+    out = [
+        f"# format: {CSV_FORMAT}",
+        f"# format_version: {CSV_VERSION}",
+        f"# time_scale: {scale}",
+        f"# epoch: {table.epoch.iso(9)}",
+        "# frame: GCRS",
+        "# center: EARTH",
+    ]
+    if object_name is not None:
+        out.append(f"# object_name: {object_name}")
+    out.append(",".join(CSV_COLUMNS))
+    data = np.column_stack([table.t_s, table.r_I, table.v_I])
+    out.extend(",".join(repr(float(x)) for x in row) for row in data)
+    return write_text_atomic(path, "\n".join(out) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# OEM
+
+_OEM_HEADER_KEYS = {
+    "CCSDS_OEM_VERS",
+    "CREATION_DATE",
+    "ORIGINATOR",
+    "MESSAGE_ID",
+    "CLASSIFICATION",
+    "COMMENT",
+}
+_OEM_META_MANDATORY = ("OBJECT_NAME", "CENTER_NAME", "REF_FRAME", "TIME_SYSTEM", "START_TIME", "STOP_TIME")
+_OEM_META_OPTIONAL = {
+    "OBJECT_ID",
+    "REF_FRAME_EPOCH",
+    "USEABLE_START_TIME",
+    "USEABLE_STOP_TIME",
+    "INTERPOLATION",
+    "INTERPOLATION_DEGREE",
+    "COMMENT",
+}
+_OEM_FRAMES = ("GCRF", "ICRF", "EME2000")
+_OEM_FIELDS = ("EPOCH", "X", "Y", "Z", "X_DOT", "Y_DOT", "Z_DOT", "X_DDOT", "Y_DDOT", "Z_DDOT")
+
+
+def _oem_epoch_fields(text, *, path, line, field, raw):
+    """(y, mo, d, h, mi, s) of an OEM epoch string, with calendar ranges checked."""
+    m = _OEM_EPOCH.match(text.strip())
+    if m is None:
+        raise ParseError(
+            "expected an epoch YYYY-MM-DDThh:mm:ss[.f] or YYYY-DDDThh:mm:ss[.f]",
+            path=path,
+            line=line,
+            field=field,
+            text=raw,
+        )
+    y = int(m[1])
+    if m[4] is not None:
+        doy = int(m[4])
+        if not 1 <= doy <= 365 + calendar.isleap(y):
+            raise ParseError(f"day of year {doy} out of range", path=path, line=line, field=field, text=raw)
+        cum = np.cumsum([0] + [calendar.monthrange(y, k)[1] for k in range(1, 13)])
+        mo = int(np.searchsorted(cum, doy, side="left"))
+        d = doy - int(cum[mo - 1])
+    else:
+        mo, d = int(m[2]), int(m[3])
+        if not (1 <= mo <= 12 and 1 <= d <= calendar.monthrange(y, mo)[1]):
+            raise ParseError("invalid calendar date", path=path, line=line, field=field, text=raw)
+    h, mi, s = int(m[5]), int(m[6]), float(m[7])
+    if not (1900 <= y <= 2200 and h < 24 and mi < 60 and s < 61.0):
+        raise ParseError(
+            "date or time of day out of range (years 1900-2200)", path=path, line=line, field=field, text=raw
+        )
+    return y, mo, d, h, mi, s
+
+
+def _to_tt(fields, scale, *, path, lines, texts, field):
+    """Two-part TT JD arrays and scale JD of epoch field tuples; errors name the line."""
+    import erfa
+
+    cols = [np.array(c) for c in zip(*fields, strict=True)]
+
+    def convert():
+        j1, j2 = erfa.dtf2d(scale, *cols)
+        if scale == "UTC":
+            t1, t2 = erfa.taitt(*erfa.utctai(j1, j2))
+        elif scale == "TAI":
+            t1, t2 = erfa.taitt(j1, j2)
+        elif scale == "TT":
+            t1, t2 = j1, j2
+        else:  # TDB; TT argument for dtdb is good to < 1 ns
+            t1, t2 = erfa.tdbtt(j1, j2, erfa.dtdb(j1, j2, 0.0, 0.0, 0.0, 0.0))
+        return j1, j2, t1, t2
+
+    try:
+        out, problems = _quiet(convert)
+    except (erfa.ErfaError, ValueError) as exc:
+        out, problems = None, [str(exc)]
+    if problems:  # locate the offending record
+        for f, ln, tx in zip(fields, lines, texts, strict=True):
+            try:
+                _, bad = _quiet(erfa.dtf2d, scale, *f)
+            except (erfa.ErfaError, ValueError) as exc:
+                bad = [str(exc)]
+            if bad:
+                raise ParseError(f"invalid {scale} epoch: {bad[0]}", path=path, line=ln, field=field, text=tx)
+        raise ParseError(
+            f"cannot convert {scale} epochs: {problems[0]}", path=path, line=lines[0], field=field
+        )
+    return tuple(np.atleast_1d(x) for x in out)
+
+
+def read_oem(path, *, nodes=4, max_gap_s=None):
+    """Read a CCSDS OEM in KVN form (rules in the module docstring) into an EphemerisTable.
+
+    Positions and velocities are converted from km, km/s to m, m/s and, for EME2000, rotated to GCRS
+    axes. ``metadata`` holds the header keys, each segment's metadata, ``covariance_blocks`` and
+    ``comments`` (counts) and the source ``lines`` of the records.
+
+    Raises
+    ------
+    ParseError
+        Any malformation or inconsistency, naming file, line, field and text.
+    """
+    lines = _lines(path)
+    header, header_line = {}, {}
+    segments = []
+    state = "header"
+    seg = None
+    n_cov = 0
+    n_comment = 0
+    first_keyword = True
+    for k, ln in enumerate(lines, start=1):
+        s = ln.strip()
+        if not s:
+            continue
+        if s.startswith("COMMENT") and (len(s) == 7 or s[7] in " \t"):
+            n_comment += 1
+            continue
+        if state == "cov":
+            if s == "COVARIANCE_STOP":
+                state = "data"
+            elif s.split("=")[0].strip() == "EPOCH":
+                n_cov += 1
+            continue
+        kv = _KVN.match(s)
+        if state == "header":
+            if s == "META_START":
+                _require(header, ("CCSDS_OEM_VERS", "CREATION_DATE", "ORIGINATOR"), path, k, "header")
+                seg = {"meta": {}, "meta_line": {}, "start_line": k, "rows": [], "lines": [], "texts": []}
+                state = "meta"
+                continue
+            if kv is None:
+                raise ParseError("expected 'KEYWORD = value' in the header", path=path, line=k, text=ln)
+            key, value = kv[1], kv[2]
+            if key not in _OEM_HEADER_KEYS:
+                raise ParseError("unknown header keyword", path=path, line=k, field=key, text=ln)
+            if first_keyword and key != "CCSDS_OEM_VERS":
+                raise ParseError(
+                    "the first keyword must be CCSDS_OEM_VERS", path=path, line=k, field=key, text=ln
+                )
+            first_keyword = False
+            if key == "CCSDS_OEM_VERS" and value not in ("2.0", "3.0"):
+                raise ParseError(
+                    f"unsupported OEM version {value!r} (2.0 and 3.0 are read)",
+                    path=path,
+                    line=k,
+                    field=key,
+                    text=ln,
+                )
+            if key in header:
+                raise ParseError(
+                    f"keyword repeated (first at line {header_line[key]})",
+                    path=path,
+                    line=k,
+                    field=key,
+                    text=ln,
+                )
+            header[key], header_line[key] = value, k
+            continue
+        if state == "meta":
+            if s == "META_STOP":
+                _require(seg["meta"], _OEM_META_MANDATORY, path, k, "META block")
+                _check_meta(seg, segments, path)
+                state = "data"
+                continue
+            if kv is None:
+                raise ParseError("expected 'KEYWORD = value' in the META block", path=path, line=k, text=ln)
+            key, value = kv[1], kv[2]
+            if key not in _OEM_META_MANDATORY and key not in _OEM_META_OPTIONAL:
+                raise ParseError("unknown META keyword", path=path, line=k, field=key, text=ln)
+            if key in seg["meta"]:
+                raise ParseError(
+                    f"keyword repeated (first at line {seg['meta_line'][key]})",
+                    path=path,
+                    line=k,
+                    field=key,
+                    text=ln,
+                )
+            seg["meta"][key], seg["meta_line"][key] = value, k
+            continue
+        # state == "data"
+        if s == "COVARIANCE_START":
+            state = "cov"
+            continue
+        if s == "META_START":
+            segments.append(seg)
+            seg = {"meta": {}, "meta_line": {}, "start_line": k, "rows": [], "lines": [], "texts": []}
+            state = "meta"
+            continue
+        if "=" in s or s in ("META_STOP", "COVARIANCE_STOP"):
+            raise ParseError(
+                "keyword not allowed in a data block (expected 'epoch x y z x_dot y_dot z_dot')",
+                path=path,
+                line=k,
+                text=ln,
+            )
+        toks = s.split()
+        if len(toks) not in (7, 10):
+            raise ParseError(
+                f"expected 7 values (epoch, x y z [km], x_dot y_dot z_dot [km/s]) or 10, got {len(toks)}",
+                path=path,
+                line=k,
+                text=ln,
+            )
+        ep = _oem_epoch_fields(toks[0], path=path, line=k, field="EPOCH", raw=ln)
+        bounds = (_MAX_POS_M / 1e3,) * 3 + (_MAX_VEL_M_S / 1e3,) * 6
+        vals = [
+            _number(tok, path=path, line=k, field=name, text=ln, bound=b)
+            for tok, name, b in zip(toks[1:], _OEM_FIELDS[1:], bounds, strict=False)
+        ]
+        seg["rows"].append((ep, vals[:6]))
+        seg["lines"].append(k)
+        seg["texts"].append(ln)
+    if state != "data":
+        where = {
+            "header": "no META_START block",
+            "meta": "missing META_STOP",
+            "cov": "missing COVARIANCE_STOP",
+        }
+        raise ParseError(f"file ends early: {where[state]}", path=path, line=len(lines))
+    segments.append(seg)
+    return _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment)
+
+
+def _require(d, keys, path, line, where):
+    for key in keys:
+        if key not in d:
+            raise ParseError(f"mandatory keyword missing from the {where}", path=path, line=line, field=key)
+
+
+def _check_meta(seg, segments, path):
+    meta, ml = seg["meta"], seg["meta_line"]
+
+    def bad(key, problem):
+        raise ParseError(problem, path=path, line=ml[key], field=key, text=meta[key])
+
+    if meta["CENTER_NAME"].upper() != "EARTH":
+        bad("CENTER_NAME", "only geocentric ephemerides are read (CENTER_NAME = EARTH)")
+    if meta["REF_FRAME"].upper() not in _OEM_FRAMES:
+        bad("REF_FRAME", f"unsupported reference frame (read: {', '.join(_OEM_FRAMES)})")
+    if meta["TIME_SYSTEM"].upper() not in _TIME_SCALES:
+        bad("TIME_SYSTEM", f"unsupported time system (read: {', '.join(_TIME_SCALES)})")
+    if segments:
+        first = segments[0]["meta"]
+        for key in ("OBJECT_NAME", "CENTER_NAME", "REF_FRAME", "TIME_SYSTEM"):
+            if meta[key].upper() != first[key].upper():
+                bad(key, f"differs from the first segment ({first[key]!r}); one file, one object and frame")
+    scale = meta["TIME_SYSTEM"].upper()
+    times = {}
+    for key in ("START_TIME", "STOP_TIME", "USEABLE_START_TIME", "USEABLE_STOP_TIME"):
+        if key in meta:
+            f = _oem_epoch_fields(meta[key], path=path, line=ml[key], field=key, raw=meta[key])
+            tt = _to_tt([f], scale, path=path, lines=[ml[key]], texts=[meta[key]], field=key)
+            times[key] = (tt[2][0] - 2451545.0 + tt[3][0]) * SECONDS_PER_DAY
+    if times["STOP_TIME"] < times["START_TIME"]:
+        bad("STOP_TIME", "STOP_TIME is before START_TIME")
+    for key in ("USEABLE_START_TIME", "USEABLE_STOP_TIME"):
+        if key in times and not times["START_TIME"] - 1e-6 <= times[key] <= times["STOP_TIME"] + 1e-6:
+            bad(key, "useable time outside START_TIME .. STOP_TIME")
+    seg["span_tt_s"] = (times["START_TIME"], times["STOP_TIME"])
+
+
+def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment):
+    import erfa
+
+    meta0 = segments[0]["meta"]
+    scale = meta0["TIME_SYSTEM"].upper()
+    fields, vals, lines, texts, seg_of = [], [], [], [], []
+    for j, seg in enumerate(segments):
+        for (ep, v), ln, tx in zip(seg["rows"], seg["lines"], seg["texts"], strict=True):
+            fields.append(ep)
+            vals.append(v)
+            lines.append(ln)
+            texts.append(tx)
+            seg_of.append(j)
+    if len(fields) < 2:
+        raise ParseError(
+            f"need at least 2 ephemeris records, got {len(fields)}",
+            path=path,
+            line=segments[-1]["start_line"],
+        )
+    j1, j2, t1, t2 = _to_tt(fields, scale, path=path, lines=lines, texts=texts, field="EPOCH")
+    t_j2000 = (t1 - 2451545.0 + t2) * SECONDS_PER_DAY  # only for the START/STOP check (µs-level)
+    for k, j in enumerate(seg_of):
+        lo, hi = segments[j]["span_tt_s"]
+        if not lo - 1e-6 <= t_j2000[k] <= hi + 1e-6:
+            raise ParseError(
+                f"epoch outside the segment's START_TIME .. STOP_TIME (META block at line "
+                f"{segments[j]['start_line']})",
+                path=path,
+                line=lines[k],
+                field="EPOCH",
+                text=texts[k],
+            )
+    t_s = ((t1 - t1[0]) + (t2 - t2[0])) * SECONDS_PER_DAY
+    _check_records(t_s, lines, path, what="EPOCH")
+    data = np.array(vals) * 1e3
+    r, v = data[:, :3], data[:, 3:]
+    frame = meta0["REF_FRAME"].upper()
+    if frame == "EME2000":
+        rb = erfa.bp06(2451545.0, 0.0)[0]  # r_EME2000 = rb @ r_GCRS; rb is constant
+        r, v = r @ rb, v @ rb
+    epoch = Epoch(float(j1[0]), float(j2[0]), scale)
+    meta = {
+        "header": dict(header),
+        "segments": [dict(s["meta"]) for s in segments],
+        "covariance_blocks": n_cov,
+        "comments": n_comment,
+        "lines": tuple(lines),
+        "ref_frame": frame,
+    }
+    return EphemerisTable(epoch, t_s, r, v, nodes=nodes, max_gap_s=max_gap_s, source=str(path), metadata=meta)
+
+
+def _oem_epochs(table, scale):
+    import erfa
+
+    jd1, jd2 = table.epoch.jd(table.t_s, scale)
+    jd1, jd2 = np.broadcast_arrays(jd1, jd2)
+    y, mo, d, hmsf = erfa.d2dtf(scale, 9, jd1, jd2)
+    return [
+        f"{a:04d}-{b:02d}-{c:02d}T{h[0]:02d}:{h[1]:02d}:{h[2]:02d}.{h[3]:09d}"
+        for a, b, c, h in zip(y, mo, d, hmsf, strict=True)
+    ]
+
+
+def write_oem(
+    path,
+    table,
+    *,
+    object_name="SPACECRAFT",
+    object_id="UNKNOWN",
+    originator="boresight",
+    creation_date=None,
+    time_system=None,
+):
+    """Write an EphemerisTable as a CCSDS OEM 2.0 (KVN), GCRF, km and km/s, atomically.
+
+    Epochs are written to 1 ns in ``time_system`` (default the table epoch's scale, one of UTC, TAI,
+    TT, TDB) and values with 17 significant digits, so that reading back reproduces positions to a
+    few ulp and times to ≤ 1 ns. ``creation_date`` (ISO text) defaults to the current UTC time.
+    """
+    scale = (time_system or table.epoch.scale).upper()
+    if scale not in _TIME_SCALES:
+        raise InputError(f"write_oem: time system {scale} cannot be written; use one of {_TIME_SCALES}")
+    if creation_date is None:
+        creation_date = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S")
+    epochs = _oem_epochs(table, scale)
+    out = [
+        "CCSDS_OEM_VERS = 2.0",
+        f"CREATION_DATE = {creation_date}",
+        f"ORIGINATOR = {originator}",
+        "",
+        "META_START",
+        f"OBJECT_NAME = {object_name}",
+        f"OBJECT_ID = {object_id}",
+        "CENTER_NAME = EARTH",
+        "REF_FRAME = GCRF",
+        f"TIME_SYSTEM = {scale}",
+        f"START_TIME = {epochs[0]}",
+        f"STOP_TIME = {epochs[-1]}",
+        "META_STOP",
+        "",
+    ]
+    km = np.column_stack([table.r_I, table.v_I]) / 1e3
+    out.extend(f"{ep} " + " ".join(f"{x:.17g}" for x in row) for ep, row in zip(epochs, km, strict=True))
+    return write_text_atomic(path, "\n".join(out) + "\n")

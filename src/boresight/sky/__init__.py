@@ -1,0 +1,54 @@
+"""Star catalogs, proper motion, apparent directions and fast region queries ([SB] Sec. 3-4 inputs).
+
+The apparent-place policy (catalog epoch → proper motion → parallax, deflection, aberration for
+Earth + spacecraft velocity = apparent direction in GCRS axes, for telescope and trackers alike)
+is stated in :mod:`boresight.sky.aberration`.
+"""
+
+from .aberration import (
+    ApparentResult,
+    ObserverState,
+    aberrate,
+    apparent_directions,
+    apparent_directions_per_star,
+    apparent_from_natural,
+    observer_state,
+)
+from .catalog import Catalog, radec_from_unit, unit_from_radec
+from .loaders import (
+    cache_dir,
+    check_gaia_proper_motions,
+    load_csv,
+    load_default_catalog,
+    load_gaia,
+    load_hipparcos,
+    write_csv,
+)
+from .propermotion import ProperMotionResult, jd_tdb_from_jyear, propagate
+from .query import chord_from_angle, cone, strip
+
+__all__ = [
+    "ApparentResult",
+    "Catalog",
+    "ObserverState",
+    "ProperMotionResult",
+    "aberrate",
+    "apparent_directions",
+    "apparent_directions_per_star",
+    "apparent_from_natural",
+    "cache_dir",
+    "check_gaia_proper_motions",
+    "chord_from_angle",
+    "cone",
+    "jd_tdb_from_jyear",
+    "load_csv",
+    "load_default_catalog",
+    "load_gaia",
+    "load_hipparcos",
+    "observer_state",
+    "propagate",
+    "radec_from_unit",
+    "strip",
+    "unit_from_radec",
+    "write_csv",
+]

@@ -1,0 +1,288 @@
+"""Apparent star directions seen from the spacecraft: parallax, light deflection, aberration.
+
+Policy (RELIABILITY 18; to be stated in ``docs/conventions.md``)
+----------------------------------------------------------------
+1. Catalog directions are ICRS (BCRS) unit vectors at the **catalog epoch** (Gaia DR3 J2016.0,
+   Hipparcos J1991.25, user CSV as declared).
+2. **Proper motion** to the epoch of observation with erfa ``pmsafe``
+   (:func:`boresight.sky.propermotion.propagate`); stars without proper motion are left unmoved
+   and flagged, and the count travels with the result.
+3. **Parallax** from the spacecraft's barycentric position, where the parallax is known
+   (Barnard's star: up to 0.55"; distant stars: nothing).
+4. **Light deflection** by the Sun (erfa ``ldsun``; 4.07 mas at 90° elongation, 1.75" at the limb),
+   on by default so that the result matches IAU/SOFA (and astropy's) apparent place.
+5. **Aberration** for the total observer velocity: the Earth's barycentric velocity (erfa ``epv00``
+   at TDB, ≤ 20.6" annual aberration) plus the spacecraft velocity in GCRS (input; ≤ v/c, ~5.1"
+   in LEO), combined in one relativistic step, erfa ``ab`` with ``v = (v_E + v_sc)/c`` and
+   ``bm1 = sqrt(1 − |v|²)``. This is the SOFA ``apcs``/``atciqz`` construction that astropy also
+   uses; a sequential relativistic composition (Earth first, then the spacecraft boost) differs
+   from it by terms of order ``|v_E||v_sc|/c² ≲ 0.5 mas``, below the accuracy goal, and would no
+   longer agree with the IAU reference implementation, so the sum is used.
+
+The result is the **apparent direction in GCRS axes** (frame letter I). Both the telescope and the
+star trackers observe apparent directions, so the calibration compares apparent to apparent:
+every consumer of catalog stars (tracker simulation, telescope simulation, star identification,
+the estimators) takes directions from :func:`apparent_directions` (one time) or
+:func:`apparent_directions_per_star` (one time per star, e.g. each TDI transit); nobody applies
+aberration a second time or skips it (a 20" error either way).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float64, check_finite
+from ..constants import MAS, SPEED_OF_LIGHT_M_S
+from ..errors import InputError
+from .propermotion import propagate
+
+__all__ = [
+    "AU_M",
+    "ApparentResult",
+    "ObserverState",
+    "aberrate",
+    "apparent_directions",
+    "apparent_directions_per_star",
+    "apparent_from_natural",
+    "observer_state",
+]
+
+AU_M = 149_597_870_700.0
+"""Astronomical unit [m] (IAU 2012 Resolution B2; erfa ``DAU``)."""
+
+_DAY_S = 86400.0
+
+
+@dataclass(frozen=True)
+class ObserverState:
+    """Barycentric state of the observer at one or more times (shapes (..., 3) and (...)).
+
+    Attributes
+    ----------
+    pos_bary_au : ndarray, shape (..., 3)
+        Observer position relative to the solar-system barycentre [au], BCRS/ICRS axes.
+    v_over_c : ndarray, shape (..., 3)
+        Observer barycentric velocity over the speed of light (Earth + spacecraft).
+    bm1 : ndarray, shape (...)
+        Reciprocal Lorentz factor ``sqrt(1 − |v/c|²)``.
+    sun_to_obs : ndarray, shape (..., 3)
+        Unit vector from the Sun to the observer.
+    sun_dist_au : ndarray, shape (...)
+        Sun–observer distance [au].
+    """
+
+    pos_bary_au: np.ndarray
+    v_over_c: np.ndarray
+    bm1: np.ndarray
+    sun_to_obs: np.ndarray
+    sun_dist_au: np.ndarray
+
+
+@dataclass(frozen=True)
+class ApparentResult:
+    """Apparent directions of catalog stars.
+
+    Attributes
+    ----------
+    u_I : ndarray, shape (N, 3)
+        Apparent unit vectors in GCRS axes, as seen from the spacecraft.
+    pm_applied : ndarray of bool, shape (N,)
+        False where the star was not moved for lack of a proper motion.
+    n_unmoved : int
+        Count of such stars (report it).
+    reason : str
+        The catalog's reason for missing proper motions ("" if none).
+    """
+
+    u_I: np.ndarray
+    pm_applied: np.ndarray
+    n_unmoved: int
+    reason: str
+
+
+def _optional_vec(x, name, shape):
+    if x is None:
+        return np.zeros((*shape, 3))
+    arr = as_float64(x, name, (3,))
+    check_finite(arr, name)
+    return arr
+
+
+def observer_state(epoch, t_s=0.0, pos_I_m=None, vel_I_m_s=None):
+    """Barycentric position and velocity of a spacecraft from erfa ``epv00`` plus its GCRS state.
+
+    Parameters
+    ----------
+    epoch : boresight.frames.time.Epoch
+        Reference epoch.
+    t_s : float or array_like, shape (...)
+        Elapsed SI seconds after ``epoch`` (TDB is used for the ephemeris).
+    pos_I_m : array_like, shape (..., 3), optional
+        Spacecraft position relative to the geocentre in GCRS [m] (default: the geocentre; the
+        effect is a 4e-5 au shift, < 0.01 mas of deflection and parallax for LEO).
+    vel_I_m_s : array_like, shape (..., 3), optional
+        Spacecraft velocity in GCRS [m/s] (default 0: only annual aberration).
+
+    Returns
+    -------
+    ObserverState
+        Broadcast over ``t_s`` and the spacecraft state.
+    """
+    import erfa
+
+    t = np.asarray(t_s, dtype=np.float64)
+    if not np.all(np.isfinite(t)):
+        raise InputError("t_s has non-finite values; pass finite seconds after the epoch")
+    jd1, jd2 = epoch.jd(t, "TDB")
+    pvh, pvb = erfa.epv00(np.asarray(jd1, dtype=np.float64), np.asarray(jd2, dtype=np.float64))
+    pos = _optional_vec(pos_I_m, "pos_I_m", t.shape)
+    vel = _optional_vec(vel_I_m_s, "vel_I_m_s", t.shape)
+    pos_bary = pvb["p"] + pos / AU_M
+    v_c = (pvb["v"] * (AU_M / _DAY_S) + vel) / SPEED_OF_LIGHT_M_S
+    v2 = np.einsum("...i,...i->...", v_c, v_c)
+    if np.any(v2 >= 1.0):
+        raise InputError("observer velocity reaches the speed of light; vel_I_m_s must be in m/s")
+    helio = pvh["p"] + pos / AU_M
+    dist = np.linalg.norm(helio, axis=-1)
+    return ObserverState(
+        pos_bary_au=pos_bary,
+        v_over_c=v_c,
+        bm1=np.sqrt(1.0 - v2),
+        sun_to_obs=helio / dist[..., None],
+        sun_dist_au=dist,
+    )
+
+
+def aberrate(u_I, v_over_c, sun_dist_au=1.0):
+    """Relativistic aberration of natural directions (erfa ``ab``).
+
+    Parameters
+    ----------
+    u_I : array_like, shape (..., 3)
+        Natural (BCRS) unit vectors.
+    v_over_c : array_like, shape (..., 3)
+        Observer barycentric velocity over c; broadcasts against ``u_I``.
+    sun_dist_au : float or array_like, shape (...)
+        Sun–observer distance [au] for ``ab``'s solar-potential term (≤ 0.4 µas).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Apparent (proper) unit vectors.
+    """
+    import erfa
+
+    u = as_float64(u_I, "u_I", (3,))
+    v = as_float64(v_over_c, "v_over_c", (3,))
+    bm1 = np.sqrt(1.0 - np.einsum("...i,...i->...", v, v))
+    return erfa.ab(u, v, np.asarray(sun_dist_au, dtype=np.float64), bm1)
+
+
+def apparent_from_natural(u_I, state, parallax_mas=None, *, deflection=True):
+    """Apply parallax, solar light deflection and aberration to BCRS directions.
+
+    Parameters
+    ----------
+    u_I : array_like, shape (N, 3)
+        Barycentric unit vectors at the observation epoch (after proper motion).
+    state : ObserverState
+        Observer state, broadcastable to (N,) (one time, or one per star).
+    parallax_mas : array_like, shape (N,), optional
+        Parallax [mas]; 0 or NaN for distant stars (no parallax shift).
+    deflection : bool
+        Include the Sun's light deflection (erfa ``ldsun``; default True, see module Notes).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Apparent unit vectors in GCRS axes.
+    """
+    import erfa
+
+    p = as_float64(u_I, "u_I", (3,))
+    if parallax_mas is not None:
+        px = np.asarray(parallax_mas, dtype=np.float64)
+        px = np.where(np.isfinite(px) & (px > 0.0), px, 0.0) * MAS
+        p = p - px[..., None] * state.pos_bary_au
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+    if deflection:
+        p = erfa.ldsun(p, state.sun_to_obs, state.sun_dist_au)
+    return erfa.ab(p, state.v_over_c, state.sun_dist_au, state.bm1)
+
+
+def apparent_directions(
+    catalog, epoch, t_s=0.0, *, pos_I_m=None, vel_I_m_s=None, indices=None, deflection=True
+):
+    """The whole chain for many stars at one time: proper motion, parallax, deflection, aberration.
+
+    Parameters
+    ----------
+    catalog : Catalog
+        Star catalog (ICRS, catalog epoch).
+    epoch : boresight.frames.time.Epoch
+        Reference epoch.
+    t_s : float
+        Observation time, SI seconds after ``epoch``.
+    pos_I_m, vel_I_m_s : array_like, shape (3,), optional
+        Spacecraft GCRS position [m] and velocity [m/s] at that time (default: geocentre at rest).
+    indices : array_like of int, shape (N,), optional
+        Catalog rows (default: all).
+    deflection : bool
+        Include solar light deflection (default True).
+
+    Returns
+    -------
+    ApparentResult
+        Apparent GCRS unit vectors ``(N, 3)`` plus the proper-motion flags and count.
+    """
+    if np.ndim(t_s) != 0:
+        raise InputError(
+            f"expected a scalar t_s, got shape {np.shape(t_s)}; use apparent_directions_per_star"
+        )
+    for name, x in (("pos_I_m", pos_I_m), ("vel_I_m_s", vel_I_m_s)):
+        if x is not None and np.shape(x) != (3,):
+            raise InputError(f"expected {name} of shape (3,), got {np.shape(x)}")
+    pm = propagate(catalog, epoch, t_s, indices=indices)
+    state = observer_state(epoch, t_s, pos_I_m, vel_I_m_s)
+    u = apparent_from_natural(pm.u_I, state, pm.parallax_mas, deflection=deflection)
+    return ApparentResult(u_I=u, pm_applied=pm.pm_applied, n_unmoved=pm.n_unmoved, reason=pm.reason)
+
+
+def apparent_directions_per_star(
+    catalog, indices, epoch, t_s, *, pos_I_m=None, vel_I_m_s=None, deflection=True
+):
+    """The whole chain with one observation time per star (e.g. each TDI transit), vectorised.
+
+    Parameters
+    ----------
+    catalog : Catalog
+        Star catalog.
+    indices : array_like of int, shape (N,)
+        Catalog rows; a star may appear several times (several transits).
+    epoch : boresight.frames.time.Epoch
+        Reference epoch.
+    t_s : array_like, shape (N,)
+        Observation time of each entry [s after ``epoch``].
+    pos_I_m, vel_I_m_s : array_like, shape (N, 3), optional
+        Spacecraft GCRS position [m] and velocity [m/s] at each entry's time.
+    deflection : bool
+        Include solar light deflection (default True).
+
+    Returns
+    -------
+    ApparentResult
+        Apparent GCRS unit vectors ``(N, 3)``, flags and count.
+    """
+    idx = np.asarray(indices, dtype=np.intp)
+    if idx.ndim != 1:
+        raise InputError(f"expected indices of shape (N,), got {idx.shape}")
+    t = as_float64(t_s, "t_s")
+    if t.shape != idx.shape:
+        raise InputError(f"expected t_s of shape {idx.shape}, got {t.shape}")
+    for name, x in (("pos_I_m", pos_I_m), ("vel_I_m_s", vel_I_m_s)):
+        if x is not None and np.shape(x) != (idx.size, 3):
+            raise InputError(f"expected {name} of shape ({idx.size}, 3), got {np.shape(x)}")
+    pm = propagate(catalog, epoch, t, indices=idx)
+    state = observer_state(epoch, t, pos_I_m, vel_I_m_s)
+    u = apparent_from_natural(pm.u_I, state, pm.parallax_mas, deflection=deflection)
+    return ApparentResult(u_I=u, pm_applied=pm.pm_applied, n_unmoved=pm.n_unmoved, reason=pm.reason)
