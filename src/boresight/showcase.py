@@ -19,11 +19,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ._atomic import write_text_atomic
 from .attitude import compose, conj, quat_from_rotvec, rotate, rotvec_from_quat
 from .attitude.error_angles import tilt_and_twist, tilt_twist_sigma
 from .attitude.wahba import quest
 from .constants import ARCSEC, DEG
-from .io import write_text_atomic
 from .smoothing import AttitudeSmoother
 
 __all__ = ["ShowcaseResult", "format_showcase", "not_built_yet", "run_showcase", "write_showcase"]
@@ -162,10 +162,12 @@ def not_built_yet():
     """What the demo does not run yet, said plainly."""
     return "\n".join(
         [
-            "Not built yet, so not run and not reported: star catalogs, aberration and time scales;",
-            "TDI telescope and star-tracker models and the scenario simulator; the calibration",
-            "pipeline (cluster attitude, star identification, alignment q_VA, CCD roll, CRLB);",
-            "Monte Carlo studies; Earth-observation refinement and reconstruction.",
+            "Built but not exercised by this demo: time scales, Earth frames, orbits, star catalogs",
+            "and apparent directions (their tests run in `make test`).",
+            "Not built yet, so not run and not reported: TDI telescope and star-tracker models and",
+            "the scenario simulator; the calibration pipeline (cluster attitude, star identification,",
+            "alignment q_VA, CCD roll, CRLB); Monte Carlo studies; Earth-observation refinement and",
+            "reconstruction.",
         ]
     )
 

@@ -18,12 +18,13 @@ Sources and accuracy (geometric directions):
   raised by an optional atmosphere margin height (e.g. 100 km for a bright-limb exclusion).
 """
 
+import erfa
 import numpy as np
 
 from .._checks import as_float64, check_finite
 from ..constants import WGS84_A_M
 from ..errors import InputError
-from .time import Epoch
+from .time import elapsed_times
 
 __all__ = [
     "angle_above_earth_limb",
@@ -36,32 +37,16 @@ __all__ = [
 ]
 
 
-def _erfa():
-    import erfa
-
-    return erfa
-
-
-def _times(epoch, t_s):
-    if not isinstance(epoch, Epoch):
-        raise InputError(f"expected epoch to be a boresight Epoch, got {type(epoch).__name__}")
-    t = as_float64(t_s, "t_s")
-    check_finite(t, "t_s", components=0)
-    return t
-
-
 def sun_position_I(epoch, t_s=0.0):
     """Geometric geocentric position of the Sun in I [m], shape (..., 3) (``erfa.epv00``, TDB)."""
-    t = _times(epoch, t_s)
-    erfa = _erfa()
+    t = elapsed_times(epoch, t_s)
     pvh, _ = erfa.epv00(*epoch.jd(t, "TDB"))
     return -pvh["p"] * erfa.DAU
 
 
 def moon_position_I(epoch, t_s=0.0):
     """Geometric geocentric position of the Moon in I [m], shape (..., 3) (``erfa.moon98``, TT)."""
-    t = _times(epoch, t_s)
-    erfa = _erfa()
+    t = elapsed_times(epoch, t_s)
     pv = erfa.moon98(*epoch.jd(t, "TT"))
     return pv["p"] * erfa.DAU
 

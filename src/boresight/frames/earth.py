@@ -28,13 +28,14 @@ interpolation error is < 1 µas (tested). ``cip_step_s=None`` evaluates the seri
 
 import math
 
+import erfa
 import numpy as np
 
 from .._checks import as_float64, check_finite
 from ..attitude.quaternion import quat_from_dcm
 from ..constants import ARCSEC
 from ..errors import InputError
-from .time import Epoch
+from .time import elapsed_times
 
 __all__ = [
     "C_CI",
@@ -54,20 +55,6 @@ by the excess length of day (~1 ms/day, 1e-8 relative), which is neglected."""
 
 _MAX_POLAR_MOTION_ARCSEC = 2.0
 _MAX_DUT1_S = 1.0
-
-
-def _erfa():
-    import erfa
-
-    return erfa
-
-
-def _times(epoch, t_s):
-    if not isinstance(epoch, Epoch):
-        raise InputError(f"expected epoch to be a boresight Epoch, got {type(epoch).__name__}")
-    t = as_float64(t_s, "t_s")
-    check_finite(t, "t_s", components=0)
-    return t
 
 
 def _eop(xp_arcsec, yp_arcsec, dut1_s, shape):
@@ -95,7 +82,6 @@ def _eop(xp_arcsec, yp_arcsec, dut1_s, shape):
 
 def _cip_xys(epoch, t, cip_step_s):
     """CIP X, Y and CIO locator s [rad] at the flat times ``t`` [s since epoch]."""
-    erfa = _erfa()
     if cip_step_s is not None:
         step = float(cip_step_s)
         if not (np.isfinite(step) and 0.0 < step <= 6 * 3600.0):
@@ -129,23 +115,22 @@ def C_CI(epoch, t_s=0.0, *, cip_step_s=3600.0):
     ndarray, shape (..., 3, 3)
         ``C_CI`` with ``v_CIRS = C_CI @ v_I``; equal to ``erfa.c2i06a`` (interpolation < 1 µas).
     """
-    t = _times(epoch, t_s)
+    t = elapsed_times(epoch, t_s)
     flat = t.reshape(-1)
     if flat.size == 0:
         return np.zeros((*t.shape, 3, 3))
     x, y, s = _cip_xys(epoch, flat, cip_step_s)
-    return _erfa().c2ixys(x, y, s).reshape(*t.shape, 3, 3)
+    return erfa.c2ixys(x, y, s).reshape(*t.shape, 3, 3)
 
 
 def earth_rotation_angle(epoch, t_s=0.0, *, dut1_s=0.0):
     """Earth rotation angle ERA(UT1) [rad], shape of ``t_s`` (IAU 2000, ``erfa.era00``)."""
-    t = _times(epoch, t_s)
+    t = elapsed_times(epoch, t_s)
     _, _, dut1 = _eop(0.0, 0.0, dut1_s, t.shape)
     return _era(epoch, t, dut1)
 
 
 def _era(epoch, t, dut1):
-    erfa = _erfa()
     if epoch.scale == "UT1":
         # an epoch given in UT1 fixes UT1 itself; dut1 then only shifts the TT argument of the CIP
         # series (by < 1 s: < 1e-5 mas), which is neglected
@@ -155,7 +140,6 @@ def _era(epoch, t, dut1):
 
 
 def _polar_motion(epoch, t, xp, yp):
-    erfa = _erfa()
     sp = erfa.sp00(*epoch.jd(t, "TT"))
     return erfa.pom00(xp * ARCSEC, yp * ARCSEC, sp)
 
@@ -182,11 +166,10 @@ def C_EI(epoch, t_s=0.0, *, xp_arcsec=0.0, yp_arcsec=0.0, dut1_s=0.0, cip_step_s
     ndarray, shape (..., 3, 3)
         ``C_EI``; equals ``erfa.c2t06a`` (to < 1 µas with the default interpolation).
     """
-    t = _times(epoch, t_s)
+    t = elapsed_times(epoch, t_s)
     xp, yp, dut1 = _eop(xp_arcsec, yp_arcsec, dut1_s, t.shape)
     if t.size == 0:
         return np.zeros((*t.shape, 3, 3))
-    erfa = _erfa()
     c2i = C_CI(epoch, t, cip_step_s=cip_step_s)
     return erfa.c2tcio(c2i, _era(epoch, t, dut1), _polar_motion(epoch, t, xp, yp))
 
@@ -203,7 +186,7 @@ def omega_EI_E(epoch, t_s=0.0, *, xp_arcsec=0.0, yp_arcsec=0.0):
     of the polar-motion matrix W (≈ +z within the polar motion). Precession-nutation and polar
     motion rates (≲ 1e-11 rad/s) are neglected.
     """
-    t = _times(epoch, t_s)
+    t = elapsed_times(epoch, t_s)
     xp, yp, _ = _eop(xp_arcsec, yp_arcsec, 0.0, t.shape)
     return EARTH_ROTATION_ANGLE_RATE_RAD_S * _polar_motion(epoch, t, xp, yp)[..., :, 2]
 

@@ -25,6 +25,7 @@ negative heights and 3.6e7 m. Angles are radians, lengths metres.
 
 from typing import NamedTuple
 
+import erfa
 import numpy as np
 
 from .._checks import as_float64, check_finite
@@ -45,12 +46,6 @@ class Geodetic(NamedTuple):
     """East longitude L [rad], in (−π, π]."""
     height: np.ndarray
     """Height H above the ellipsoid [m]."""
-
-
-def _erfa():
-    import erfa
-
-    return erfa
 
 
 def _lat_lon(lat, lon):
@@ -90,7 +85,6 @@ def itrs_from_geodetic(lat, lon, height=0.0):
         lat, lon, h = np.broadcast_arrays(lat, lon, h)
     except ValueError:
         raise InputError(f"lat {lat.shape}, lon {lon.shape} and height {h.shape} must broadcast") from None
-    erfa = _erfa()
     try:
         return erfa.gd2gc(_WGS84, lon, lat, h)
     except erfa.ErfaError as exc:
@@ -116,7 +110,6 @@ def geodetic_from_itrs(r_E):
         raise InputError(
             "geodetic_from_itrs: r_E at (or within 1 m of) the geocentre has no geodetic latitude"
         )
-    erfa = _erfa()
     try:
         lon, lat, h = erfa.gc2gd(_WGS84, r)
     except erfa.ErfaError as exc:
@@ -134,7 +127,7 @@ def _refine(r, lat, lon, h, passes=2):
     e2 = WGS84_F * (2.0 - WGS84_F)
     for _ in range(passes):
         up, _, north = up_east_north_E(np.clip(lat, -np.pi / 2, np.pi / 2), lon)
-        dr = r - _erfa().gd2gc(_WGS84, lon, lat, h)
+        dr = r - erfa.gd2gc(_WGS84, lon, lat, h)
         sb2 = np.sin(lat) ** 2
         M = WGS84_A_M * (1.0 - e2) / (1.0 - e2 * sb2) ** 1.5
         lat = np.clip(lat + np.einsum("...i,...i->...", dr, north) / (M + h), -np.pi / 2, np.pi / 2)

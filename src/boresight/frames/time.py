@@ -13,11 +13,13 @@ Earth-fixed position — pass the real value for Earth-observation work. TDB use
 import re
 from dataclasses import dataclass
 
+import erfa
 import numpy as np
 
+from .._checks import as_float64, check_finite
 from ..errors import InputError
 
-__all__ = ["SCALES", "SECONDS_PER_DAY", "Epoch"]
+__all__ = ["SCALES", "SECONDS_PER_DAY", "Epoch", "elapsed_times"]
 
 SCALES = ("UTC", "TAI", "TT", "TDB", "UT1")
 SECONDS_PER_DAY = 86400.0
@@ -36,15 +38,8 @@ def _check_scale(scale):
     return s
 
 
-def _erfa():
-    import erfa  # pyerfa is imported on first use only: `import boresight` stays cheap
-
-    return erfa
-
-
 def _convert(jd1, jd2, src, dst, dut1_s):
     """Two-part JD from scale ``src`` to scale ``dst`` via the UTC-TAI-TT hub."""
-    erfa = _erfa()
     if src == dst:
         return jd1, jd2
     # up the chain to TT
@@ -73,7 +68,6 @@ def _convert(jd1, jd2, src, dst, dut1_s):
 
 def _dat_of_utc_day(utc1, utc2):
     """TAI − UTC [s] at 0h UTC of the day holding each UTC quasi-JD."""
-    erfa = _erfa()
     y, m, d, _ = erfa.jd2cal(utc1, utc2)
     return erfa.dat(y, m, d, 0.0)
 
@@ -84,7 +78,6 @@ def _ut1_from_tai(tai1, tai2, dut1_s):
     ``dut1_s`` is UT1 − UTC as tabulated for that UTC day; across a leap second the true value
     jumps by the leap (e.g. −0.4 s → +0.6 s), so callers spanning one pass per-time values.
     """
-    erfa = _erfa()
     dat = _dat_of_utc_day(*erfa.taiutc(tai1, tai2))
     return erfa.taiut1(tai1, tai2, dut1_s - dat)
 
@@ -98,7 +91,6 @@ def _tai_from_ut1(ut11, ut12, dut1_s):
     resolved as physics does (and as ERFA's ``ut1utc``): before a positive leap dut1 is negative
     (the leap second is meant), after it dut1 is non-negative (the next day is meant).
     """
-    erfa = _erfa()
     dut1 = np.asarray(dut1_s, dtype=np.float64)
     guess2 = ut12 - dut1 / SECONDS_PER_DAY
     cands = []
@@ -114,7 +106,7 @@ def _tai_from_ut1(ut11, ut12, dut1_s):
 
 def _dtdb(jd1, jd2):
     """TDB − TT [s] at the geocentre (TT used as argument: the difference is negligible)."""
-    return _erfa().dtdb(jd1, jd2, 0.0, 0.0, 0.0, 0.0)
+    return erfa.dtdb(jd1, jd2, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -165,7 +157,6 @@ class Epoch:
             raise InputError(f"malformed ISO-8601 date-time {text!r}; expected e.g. '2026-03-20T00:00:00Z'")
         if m["z"] and scale != "UTC":
             raise InputError(f"date-time {text!r} ends in 'Z' (UTC) but scale {scale!r} was given")
-        erfa = _erfa()
         y, mo, d = int(m["y"]), int(m["mo"]), int(m["d"])
         h = int(m["h"] or 0)
         mi = int(m["mi"] or 0)
@@ -193,7 +184,6 @@ class Epoch:
         """
         if not isinstance(precision, int | np.integer) or not 0 <= precision <= 9:
             raise InputError(f"Epoch.iso: precision must be an integer 0-9, got {precision!r}")
-        erfa = _erfa()
         # d2dtf treats every scale other than "UTC" as uniform (86400 s days)
         y, mo, d, hmsf = erfa.d2dtf(
             self.scale if self.scale == "UTC" else "TT", precision, self.jd1, self.jd2
@@ -277,14 +267,21 @@ def _check_leap_second(text, scale, y, mo, d, h, mi, sec):
         raise InputError(
             f"invalid date-time {text!r}: a leap second can only be 23:59:60.x, got {h:02d}:{mi:02d}:{sec}"
         )
-    erfa = _erfa()
     step = erfa.dat(*_next_date(y, mo, d), 0.0) - erfa.dat(y, mo, d, 0.0)
     if step < 0.5:
         raise InputError(f"invalid date-time {text!r}: {y:04d}-{mo:02d}-{d:02d} has no leap second (UTC)")
 
 
 def _next_date(y, mo, d):
-    erfa = _erfa()
     jd1, jd2 = erfa.cal2jd(y, mo, d)
     y2, mo2, d2, _ = erfa.jd2cal(jd1, jd2 + 1.0)
     return int(y2), int(mo2), int(d2)
+
+
+def elapsed_times(epoch, t_s):
+    """Check that ``epoch`` is an :class:`Epoch` and return ``t_s`` [s] as finite float64 times."""
+    if not isinstance(epoch, Epoch):
+        raise InputError(f"expected epoch to be a boresight Epoch, got {type(epoch).__name__}")
+    t = as_float64(t_s, "t_s")
+    check_finite(t, "t_s", components=0)
+    return t

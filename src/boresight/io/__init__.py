@@ -1,5 +1,9 @@
-"""Readers and writers (telemetry CSV, TOML, CCSDS, reports). So far: atomic file output."""
+"""Readers and writers (telemetry CSV, TOML, CCSDS, reports).
 
-from .atomic import write_text_atomic
+Atomic output (RELIABILITY 25) lives in the bottom layer (``boresight._atomic``) because every
+layer that writes files uses it; it is re-exported here.
+"""
 
-__all__ = ["write_text_atomic"]
+from .._atomic import atomic_output, write_text_atomic
+
+__all__ = ["atomic_output", "write_text_atomic"]

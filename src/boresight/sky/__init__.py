@@ -15,15 +15,8 @@ from .aberration import (
     observer_state,
 )
 from .catalog import Catalog, radec_from_unit, unit_from_radec
-from .loaders import (
-    cache_dir,
-    check_gaia_proper_motions,
-    load_csv,
-    load_default_catalog,
-    load_gaia,
-    load_hipparcos,
-    write_csv,
-)
+from .csv_catalog import load_csv, write_csv
+from .loaders import cache_dir, check_gaia_proper_motions, load_default_catalog, load_gaia, load_hipparcos
 from .propermotion import ProperMotionResult, jd_tdb_from_jyear, propagate
 from .query import chord_from_angle, cone, strip
 

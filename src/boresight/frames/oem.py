@@ -1,34 +1,10 @@
-"""Orbit ephemeris files: the boresight orbit CSV and CCSDS OEM (KVN), readers and writers.
+"""CCSDS Orbit Ephemeris Message (OEM), KVN form, versions 2.0 and 3.0 (CCSDS 502.0-B-2/-3).
 
-Both readers return an :class:`~boresight.frames.orbit.EphemerisTable` (geocentric, GCRS axes, SI)
-and reject malformed input with one error type, :class:`~boresight.errors.ParseError`, naming the
-file, line, field and text (RELIABILITY 23-24). A UTF-8 byte-order mark at the start and CRLF line
-endings are accepted and stripped; any other byte that is not UTF-8 is an error. Numbers must be
-plain decimal literals (no ``nan``/``inf``/``_``), finite, with ``|x| ≤ 1e12 m`` and ``|v| ≤ 1e6 m/s``.
-Time tags must be strictly increasing: a repeated or earlier epoch names both lines (RELIABILITY 8).
+:func:`read_oem` returns an :class:`~boresight.frames.ephemeris_table.EphemerisTable` and follows
+the rules shared with the orbit CSV reader (:mod:`boresight.frames._parsing`: one
+:class:`~boresight.errors.ParseError` naming file, line, field and text; BOM and CRLF accepted; plain
+decimal numbers within bounds; strictly increasing time tags). :func:`write_oem` writes OEM 2.0.
 
-Orbit CSV (DESIGN section 7), format version 1
------------------------------------------------
-A header block of ``# key: value`` lines, then the column line, then one record per line::
-
-    # format: boresight-orbit-csv
-    # format_version: 1
-    # time_scale: UTC
-    # epoch: 2026-03-20T00:00:00.000000000Z
-    # frame: GCRS
-    # center: EARTH
-    # object_name: TELESCOPE-1
-    t_s,x_I_m,y_I_m,z_I_m,vx_I_m_s,vy_I_m_s,vz_I_m_s
-    0.0,6853136.6,0.0,0.0,0.0,-968.4,7560.5
-
-Keys: ``format`` (= ``boresight-orbit-csv``), ``format_version`` (= ``1``), ``time_scale`` (UTC, TAI,
-TT or TDB: the scale of ``epoch``; ``t_s`` are elapsed SI seconds after it), ``epoch`` (ISO-8601 in
-that scale, ``Z`` only for UTC) and ``frame`` (= ``GCRS``) are mandatory; ``center`` (= ``EARTH``) and
-``object_name`` are optional. Any other key is an error. Lines starting ``##`` are free comments
-anywhere; blank lines are skipped. Columns are exactly the seven above (metres, m/s).
-
-CCSDS OEM (KVN), versions 2.0 and 3.0 (CCSDS 502.0-B-2/-3)
-----------------------------------------------------------
 Header: ``CCSDS_OEM_VERS`` (first keyword), ``CREATION_DATE``, ``ORIGINATOR``, optional ``MESSAGE_ID``,
 ``CLASSIFICATION``. Each segment: ``META_START`` ... ``META_STOP`` with ``OBJECT_NAME``, ``CENTER_NAME``
 (must be EARTH), ``REF_FRAME``, ``TIME_SYSTEM``, ``START_TIME``, ``STOP_TIME`` mandatory and
@@ -49,291 +25,29 @@ with an optional ``Z``.
 """
 
 import calendar
-import pathlib
 import re
-import warnings
-from datetime import UTC, datetime
 
 import numpy as np
 
+from .._atomic import write_text_atomic
 from ..errors import InputError, ParseError
-from ..io.atomic import write_text_atomic
-from .orbit import EphemerisTable
+from ._parsing import (
+    MAX_POS_M,
+    MAX_VEL_M_S,
+    TIME_SCALES,
+    check_increasing,
+    parse_number,
+    quiet,
+    read_lines,
+    store_once,
+)
+from .ephemeris_table import EphemerisTable
 from .time import SECONDS_PER_DAY, Epoch
 
-__all__ = ["CSV_COLUMNS", "read_oem", "read_orbit_csv", "write_oem", "write_orbit_csv"]
+__all__ = ["read_oem", "write_oem"]
 
-CSV_COLUMNS = ("t_s", "x_I_m", "y_I_m", "z_I_m", "vx_I_m_s", "vy_I_m_s", "vz_I_m_s")
-CSV_FORMAT = "boresight-orbit-csv"
-CSV_VERSION = "1"
-_TIME_SCALES = ("UTC", "TAI", "TT", "TDB")
-_MAX_POS_M = 1e12
-_MAX_VEL_M_S = 1e6
-_MAX_T_S = 1e11
-_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
 _KVN = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
 _OEM_EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2}(?:\.\d{0,15})?)Z?$")
-_MAX_LINE = 10_000
-
-
-def _lines(path):
-    """Text lines of ``path``: UTF-8 (BOM stripped), ``\\n`` or ``\\r\\n`` endings."""
-    try:
-        data = pathlib.Path(path).read_bytes()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror}", path=path) from None
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()  # the final newline ends the last line
-    out = []
-    for k, ln in enumerate(lines, start=1):
-        if ln.endswith("\r"):
-            ln = ln[:-1]
-        if len(ln) > _MAX_LINE:
-            raise ParseError(f"line longer than {_MAX_LINE} characters", path=path, line=k, text=ln[:80])
-        if "\x00" in ln or "\r" in ln:
-            raise ParseError("control character in line", path=path, line=k, text=ln)
-        out.append(ln)
-    return out
-
-
-def _number(tok, *, path, line, field, text, bound):
-    tok = tok.strip()
-    if not _NUMBER.match(tok):
-        raise ParseError(
-            f"expected a decimal number, got {tok!r}", path=path, line=line, field=field, text=text
-        )
-    x = float(tok)
-    if not np.isfinite(x) or abs(x) > bound:
-        raise ParseError(
-            f"number {tok!r} is out of range (|value| <= {bound:g})",
-            path=path,
-            line=line,
-            field=field,
-            text=text,
-        )
-    return x
-
-
-def _check_records(t, lines, path, what="t_s"):
-    """Strictly increasing times; else a ParseError naming both lines."""
-    dt = np.diff(t)
-    if np.any(~(dt > 0)):
-        k = int(np.flatnonzero(~(dt > 0))[0])
-        kind = "duplicates" if dt[k] == 0 else "is earlier than"
-        raise ParseError(
-            f"time tag {kind} the previous record at line {lines[k]} ({what} must be strictly increasing)",
-            path=path,
-            line=lines[k + 1],
-            field=what,
-        )
-
-
-# ----------------------------------------------------------------------------------------------
-# CSV
-
-
-def read_orbit_csv(path, *, nodes=4, max_gap_s=None):
-    """Read a boresight orbit CSV (format in the module docstring) into an EphemerisTable.
-
-    Parameters
-    ----------
-    path : str or path-like
-    nodes, max_gap_s
-        Passed to :class:`~boresight.frames.orbit.EphemerisTable`.
-
-    Raises
-    ------
-    ParseError
-        Any malformation, naming file, line, field and text.
-    """
-    lines = _lines(path)
-    header = {}
-    header_line = {}
-    known = {"format", "format_version", "time_scale", "epoch", "frame", "center", "object_name"}
-    rows, row_lines = [], []
-    columns_seen = False
-    for k, ln in enumerate(lines, start=1):
-        s = ln.strip()
-        if not s or s.startswith("##"):
-            continue
-        if s.startswith("#"):
-            if columns_seen:
-                raise ParseError("header line after the column line", path=path, line=k, text=ln)
-            key, sep, value = s[1:].partition(":")
-            key, value = key.strip(), value.strip()
-            if not sep or not key:
-                raise ParseError(
-                    "expected '# key: value' (free comments start with '##')", path=path, line=k, text=ln
-                )
-            if key not in known:
-                raise ParseError(
-                    f"unknown header key (known: {', '.join(sorted(known))})",
-                    path=path,
-                    line=k,
-                    field=key,
-                    text=ln,
-                )
-            if key in header:
-                raise ParseError(
-                    f"header key repeated (first at line {header_line[key]})",
-                    path=path,
-                    line=k,
-                    field=key,
-                    text=ln,
-                )
-            header[key], header_line[key] = value, k
-            continue
-        if not columns_seen:
-            cols = [c.strip() for c in s.split(",")]
-            if len(cols) != len(CSV_COLUMNS):
-                raise ParseError(
-                    f"expected {len(CSV_COLUMNS)} columns {','.join(CSV_COLUMNS)}, got {len(cols)}",
-                    path=path,
-                    line=k,
-                    text=ln,
-                )
-            for j, (got, want) in enumerate(zip(cols, CSV_COLUMNS, strict=True), start=1):
-                if got != want:
-                    raise ParseError(
-                        f"expected column name {want!r} (names carry frame and unit), got {got!r}",
-                        path=path,
-                        line=k,
-                        field=f"column {j}",
-                        text=ln,
-                    )
-            columns_seen = True
-            _check_csv_header(header, header_line, path, k)
-            continue
-        toks = s.split(",")
-        if len(toks) != len(CSV_COLUMNS):
-            raise ParseError(
-                f"expected {len(CSV_COLUMNS)} comma-separated values, got {len(toks)}",
-                path=path,
-                line=k,
-                text=ln,
-            )
-        bounds = (_MAX_T_S, _MAX_POS_M, _MAX_POS_M, _MAX_POS_M, _MAX_VEL_M_S, _MAX_VEL_M_S, _MAX_VEL_M_S)
-        rows.append(
-            [
-                _number(tok, path=path, line=k, field=name, text=ln, bound=b)
-                for tok, name, b in zip(toks, CSV_COLUMNS, bounds, strict=True)
-            ]
-        )
-        row_lines.append(k)
-    if not columns_seen:
-        _check_csv_header(header, header_line, path, len(lines))
-        raise ParseError(f"no column line {','.join(CSV_COLUMNS)}", path=path, line=len(lines))
-    if len(rows) < 2:
-        raise ParseError(f"need at least 2 records, got {len(rows)}", path=path, line=len(lines))
-    data = np.array(rows)
-    _check_records(data[:, 0], row_lines, path)
-    epoch = _csv_epoch(header, header_line, path)
-    meta = {
-        "format_version": header["format_version"],
-        "object_name": header.get("object_name"),
-        "lines": tuple(row_lines),
-    }
-    return EphemerisTable(
-        epoch,
-        data[:, 0],
-        data[:, 1:4],
-        data[:, 4:7],
-        nodes=nodes,
-        max_gap_s=max_gap_s,
-        source=str(path),
-        metadata=meta,
-    )
-
-
-def _check_csv_header(header, header_line, path, line):
-    for key in ("format", "format_version", "time_scale", "epoch", "frame"):
-        if key not in header:
-            raise ParseError(
-                f"missing mandatory header key '# {key}: ...' before the column line",
-                path=path,
-                line=line,
-                field=key,
-            )
-    checks = (
-        ("format", (CSV_FORMAT,)),
-        ("format_version", (CSV_VERSION,)),
-        ("time_scale", _TIME_SCALES),
-        ("frame", ("GCRS",)),
-        ("center", ("EARTH",)),
-    )
-    for key, allowed in checks:
-        if key in header and header[key] not in allowed:
-            raise ParseError(
-                f"expected one of {', '.join(allowed)}, got {header[key]!r}",
-                path=path,
-                line=header_line[key],
-                field=key,
-                text=header[key],
-            )
-    _csv_epoch(header, header_line, path)
-
-
-def _csv_epoch(header, header_line, path):
-    try:
-        epoch, problems = _quiet(Epoch.from_iso, header["epoch"], header["time_scale"])
-    except (InputError, ValueError) as exc:
-        problems = [str(exc)]
-    if problems:
-        raise ParseError(
-            f"invalid epoch: {problems[0]}",
-            path=path,
-            line=header_line["epoch"],
-            field="epoch",
-            text=header["epoch"],
-        )
-    return epoch
-
-
-def _quiet(fn, *args):
-    """Call ``fn``, returning ``(result, messages)`` of the warnings it raised, ERFA's 'dubious year'
-    (leap seconds after the installed table's horizon are assumed unchanged) excepted."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        out = fn(*args)
-    return out, [str(w.message) for w in caught if "dubious year" not in str(w.message)]
-
-
-def write_orbit_csv(path, table, *, object_name=None):
-    """Write an EphemerisTable as a boresight orbit CSV, atomically; exact float round trip.
-
-    The epoch is written as ISO-8601 with 9 decimals in the table epoch's scale (UTC, TAI, TT or
-    TDB); values with ``repr`` (shortest exact round trip).
-    """
-    scale = table.epoch.scale
-    if scale not in _TIME_SCALES:
-        raise InputError(f"write_orbit_csv: epoch scale {scale} cannot be written; use one of {_TIME_SCALES}")
-    out = [
-        f"# format: {CSV_FORMAT}",
-        f"# format_version: {CSV_VERSION}",
-        f"# time_scale: {scale}",
-        f"# epoch: {table.epoch.iso(9)}",
-        "# frame: GCRS",
-        "# center: EARTH",
-    ]
-    if object_name is not None:
-        out.append(f"# object_name: {object_name}")
-    out.append(",".join(CSV_COLUMNS))
-    data = np.column_stack([table.t_s, table.r_I, table.v_I])
-    out.extend(",".join(repr(float(x)) for x in row) for row in data)
-    return write_text_atomic(path, "\n".join(out) + "\n")
-
-
-# ----------------------------------------------------------------------------------------------
-# OEM
-
 _OEM_HEADER_KEYS = {
     "CCSDS_OEM_VERS",
     "CREATION_DATE",
@@ -406,13 +120,13 @@ def _to_tt(fields, scale, *, path, lines, texts, field):
         return j1, j2, t1, t2
 
     try:
-        out, problems = _quiet(convert)
+        out, problems = quiet(convert)
     except (erfa.ErfaError, ValueError) as exc:
         out, problems = None, [str(exc)]
     if problems:  # locate the offending record
         for f, ln, tx in zip(fields, lines, texts, strict=True):
             try:
-                _, bad = _quiet(erfa.dtf2d, scale, *f)
+                _, bad = quiet(erfa.dtf2d, scale, *f)
             except (erfa.ErfaError, ValueError) as exc:
                 bad = [str(exc)]
             if bad:
@@ -435,7 +149,7 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
     ParseError
         Any malformation or inconsistency, naming file, line, field and text.
     """
-    lines = _lines(path)
+    lines = read_lines(path)
     header, header_line = {}, {}
     segments = []
     state = "header"
@@ -460,7 +174,7 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
         if state == "header":
             if s == "META_START":
                 _require(header, ("CCSDS_OEM_VERS", "CREATION_DATE", "ORIGINATOR"), path, k, "header")
-                seg = {"meta": {}, "meta_line": {}, "start_line": k, "rows": [], "lines": [], "texts": []}
+                seg = _new_segment(k)
                 state = "meta"
                 continue
             if kv is None:
@@ -481,15 +195,7 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
                     field=key,
                     text=ln,
                 )
-            if key in header:
-                raise ParseError(
-                    f"keyword repeated (first at line {header_line[key]})",
-                    path=path,
-                    line=k,
-                    field=key,
-                    text=ln,
-                )
-            header[key], header_line[key] = value, k
+            store_once(header, header_line, key, value, path=path, line=k, text=ln)
             continue
         if state == "meta":
             if s == "META_STOP":
@@ -502,15 +208,7 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
             key, value = kv[1], kv[2]
             if key not in _OEM_META_MANDATORY and key not in _OEM_META_OPTIONAL:
                 raise ParseError("unknown META keyword", path=path, line=k, field=key, text=ln)
-            if key in seg["meta"]:
-                raise ParseError(
-                    f"keyword repeated (first at line {seg['meta_line'][key]})",
-                    path=path,
-                    line=k,
-                    field=key,
-                    text=ln,
-                )
-            seg["meta"][key], seg["meta_line"][key] = value, k
+            store_once(seg["meta"], seg["meta_line"], key, value, path=path, line=k, text=ln)
             continue
         # state == "data"
         if s == "COVARIANCE_START":
@@ -518,7 +216,7 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
             continue
         if s == "META_START":
             segments.append(seg)
-            seg = {"meta": {}, "meta_line": {}, "start_line": k, "rows": [], "lines": [], "texts": []}
+            seg = _new_segment(k)
             state = "meta"
             continue
         if "=" in s or s in ("META_STOP", "COVARIANCE_STOP"):
@@ -537,9 +235,9 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
                 text=ln,
             )
         ep = _oem_epoch_fields(toks[0], path=path, line=k, field="EPOCH", raw=ln)
-        bounds = (_MAX_POS_M / 1e3,) * 3 + (_MAX_VEL_M_S / 1e3,) * 6
+        bounds = (MAX_POS_M / 1e3,) * 3 + (MAX_VEL_M_S / 1e3,) * 6
         vals = [
-            _number(tok, path=path, line=k, field=name, text=ln, bound=b)
+            parse_number(tok, path=path, line=k, field=name, text=ln, bound=b)
             for tok, name, b in zip(toks[1:], _OEM_FIELDS[1:], bounds, strict=False)
         ]
         seg["rows"].append((ep, vals[:6]))
@@ -554,6 +252,11 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
         raise ParseError(f"file ends early: {where[state]}", path=path, line=len(lines))
     segments.append(seg)
     return _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment)
+
+
+def _new_segment(line):
+    """An empty segment whose META block starts at ``line``."""
+    return {"meta": {}, "meta_line": {}, "start_line": line, "rows": [], "lines": [], "texts": []}
 
 
 def _require(d, keys, path, line, where):
@@ -572,8 +275,8 @@ def _check_meta(seg, segments, path):
         bad("CENTER_NAME", "only geocentric ephemerides are read (CENTER_NAME = EARTH)")
     if meta["REF_FRAME"].upper() not in _OEM_FRAMES:
         bad("REF_FRAME", f"unsupported reference frame (read: {', '.join(_OEM_FRAMES)})")
-    if meta["TIME_SYSTEM"].upper() not in _TIME_SCALES:
-        bad("TIME_SYSTEM", f"unsupported time system (read: {', '.join(_TIME_SCALES)})")
+    if meta["TIME_SYSTEM"].upper() not in TIME_SCALES:
+        bad("TIME_SYSTEM", f"unsupported time system (read: {', '.join(TIME_SCALES)})")
     if segments:
         first = segments[0]["meta"]
         for key in ("OBJECT_NAME", "CENTER_NAME", "REF_FRAME", "TIME_SYSTEM"):
@@ -627,7 +330,7 @@ def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment):
                 text=texts[k],
             )
     t_s = ((t1 - t1[0]) + (t2 - t2[0])) * SECONDS_PER_DAY
-    _check_records(t_s, lines, path, what="EPOCH")
+    check_increasing(t_s, lines, path, what="EPOCH")
     data = np.array(vals) * 1e3
     r, v = data[:, :3], data[:, 3:]
     frame = meta0["REF_FRAME"].upper()
@@ -662,23 +365,43 @@ def write_oem(
     path,
     table,
     *,
+    creation_date,
     object_name="SPACECRAFT",
     object_id="UNKNOWN",
     originator="boresight",
-    creation_date=None,
     time_system=None,
 ):
     """Write an EphemerisTable as a CCSDS OEM 2.0 (KVN), GCRF, km and km/s, atomically.
 
-    Epochs are written to 1 ns in ``time_system`` (default the table epoch's scale, one of UTC, TAI,
-    TT, TDB) and values with 17 significant digits, so that reading back reproduces positions to a
-    few ulp and times to ≤ 1 ns. ``creation_date`` (ISO text) defaults to the current UTC time.
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write.
+    table : EphemerisTable
+        Geocentric positions and velocities in I (GCRS axes).
+    creation_date : str
+        The ``CREATION_DATE`` stamp, UTC, ISO-8601 ``YYYY-MM-DDThh:mm:ss[.f]`` (or day-of-year
+        ``YYYY-DDDThh:mm:ss[.f]``), optional ``Z``; required, so that the same inputs always give the
+        same bytes (no wall-clock read).
+    object_name, object_id, originator : str
+        Header and metadata values.
+    time_system : str, optional
+        Scale of the written epochs, one of UTC, TAI, TT, TDB (default the table epoch's scale).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Notes
+    -----
+    Epochs are written to 1 ns and values with 17 significant digits, so that reading back
+    reproduces positions to a few ulp and times to ≤ 1 ns.
     """
     scale = (time_system or table.epoch.scale).upper()
-    if scale not in _TIME_SCALES:
-        raise InputError(f"write_oem: time system {scale} cannot be written; use one of {_TIME_SCALES}")
-    if creation_date is None:
-        creation_date = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S")
+    if scale not in TIME_SCALES:
+        raise InputError(f"write_oem: time system {scale} cannot be written; use one of {TIME_SCALES}")
+    _check_creation_date(creation_date)
     epochs = _oem_epochs(table, scale)
     out = [
         "CCSDS_OEM_VERS = 2.0",
@@ -699,3 +422,19 @@ def write_oem(
     km = np.column_stack([table.r_I, table.v_I]) / 1e3
     out.extend(f"{ep} " + " ".join(f"{x:.17g}" for x in row) for ep, row in zip(epochs, km, strict=True))
     return write_text_atomic(path, "\n".join(out) + "\n")
+
+
+def _check_creation_date(creation_date):
+    """An InputError unless ``creation_date`` is an OEM epoch string (ISO-8601, UTC)."""
+    if not isinstance(creation_date, str):
+        raise InputError(
+            f"write_oem: creation_date must be an ISO-8601 UTC string such as '2026-03-20T00:00:00Z', "
+            f"got {type(creation_date).__name__}"
+        )
+    try:
+        _oem_epoch_fields(creation_date, path=None, line=None, field="CREATION_DATE", raw=creation_date)
+    except ParseError as exc:
+        raise InputError(
+            f"write_oem: creation_date must be an ISO-8601 UTC string such as '2026-03-20T00:00:00Z', "
+            f"got {creation_date!r} ({exc.problem})"
+        ) from None

@@ -1,0 +1,122 @@
+"""Shared rules of the orbit ephemeris file readers: the orbit CSV and the CCSDS OEM.
+
+Both readers (:mod:`boresight.frames.orbit_csv`, :mod:`boresight.frames.oem`) return an
+:class:`~boresight.frames.ephemeris_table.EphemerisTable` (geocentric, GCRS axes, SI) and reject
+malformed input with one error type, :class:`~boresight.errors.ParseError`, naming the file, line,
+field and text (RELIABILITY 23-24). The rules they share live here:
+
+* A UTF-8 byte-order mark at the start and CRLF line endings are accepted and stripped; any other
+  byte that is not UTF-8, a NUL, a lone CR or a line over 10 000 characters is an error.
+* Numbers must be plain decimal literals (no ``nan``/``inf``/``_``), finite, with ``|x| ≤ 1e12 m``,
+  ``|v| ≤ 1e6 m/s`` and ``|t| ≤ 1e11 s``.
+* Time tags must be strictly increasing: a repeated or earlier epoch names both lines (RELIABILITY 8).
+* A keyword given twice names the line of its first occurrence.
+"""
+
+import pathlib
+import re
+import warnings
+
+import numpy as np
+
+from ..errors import ParseError
+
+__all__ = [
+    "MAX_LINE",
+    "MAX_POS_M",
+    "MAX_T_S",
+    "MAX_VEL_M_S",
+    "TIME_SCALES",
+    "check_increasing",
+    "parse_number",
+    "quiet",
+    "read_lines",
+    "store_once",
+]
+
+TIME_SCALES = ("UTC", "TAI", "TT", "TDB")
+"""Time scales the ephemeris files may use."""
+MAX_POS_M = 1e12
+MAX_VEL_M_S = 1e6
+MAX_T_S = 1e11
+MAX_LINE = 10_000
+_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+
+
+def read_lines(path):
+    """Text lines of ``path``: UTF-8 (BOM stripped), ``\\n`` or ``\\r\\n`` endings; ParseError otherwise."""
+    try:
+        data = pathlib.Path(path).read_bytes()
+    except OSError as exc:
+        raise ParseError(f"cannot read file: {exc.strerror}", path=path) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()  # the final newline ends the last line
+    out = []
+    for k, ln in enumerate(lines, start=1):
+        if ln.endswith("\r"):
+            ln = ln[:-1]
+        if len(ln) > MAX_LINE:
+            raise ParseError(f"line longer than {MAX_LINE} characters", path=path, line=k, text=ln[:80])
+        if "\x00" in ln or "\r" in ln:
+            raise ParseError("control character in line", path=path, line=k, text=ln)
+        out.append(ln)
+    return out
+
+
+def parse_number(tok, *, path, line, field, text, bound):
+    """``float(tok)`` for a plain decimal literal with ``|value| ≤ bound``; else a ParseError."""
+    tok = tok.strip()
+    if not _NUMBER.match(tok):
+        raise ParseError(
+            f"expected a decimal number, got {tok!r}", path=path, line=line, field=field, text=text
+        )
+    x = float(tok)
+    if not np.isfinite(x) or abs(x) > bound:
+        raise ParseError(
+            f"number {tok!r} is out of range (|value| <= {bound:g})",
+            path=path,
+            line=line,
+            field=field,
+            text=text,
+        )
+    return x
+
+
+def check_increasing(t, lines, path, what="t_s"):
+    """Strictly increasing times ``t`` (records at ``lines``); else a ParseError naming both lines."""
+    dt = np.diff(t)
+    if np.any(~(dt > 0)):
+        k = int(np.flatnonzero(~(dt > 0))[0])
+        kind = "duplicates" if dt[k] == 0 else "is earlier than"
+        raise ParseError(
+            f"time tag {kind} the previous record at line {lines[k]} ({what} must be strictly increasing)",
+            path=path,
+            line=lines[k + 1],
+            field=what,
+        )
+
+
+def store_once(values, value_lines, key, value, *, path, line, text, what="keyword"):
+    """Set ``values[key] = value`` (and its line); a ParseError if ``key`` was given before."""
+    if key in values:
+        raise ParseError(
+            f"{what} repeated (first at line {value_lines[key]})", path=path, line=line, field=key, text=text
+        )
+    values[key], value_lines[key] = value, line
+
+
+def quiet(fn, *args):
+    """Call ``fn``, returning ``(result, messages)`` of the warnings it raised, ERFA's 'dubious year'
+    (leap seconds after the installed table's horizon are assumed unchanged) excepted."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args)
+    return out, [str(w.message) for w in caught if "dubious year" not in str(w.message)]
