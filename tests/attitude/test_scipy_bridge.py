@@ -37,3 +37,14 @@ def test_align_vectors_returns_q_IV_and_the_bridge_returns_q_VI(rng):
     raw, _ = Rotation.align_vectors(u_V, u_I)
     assert relative_angle(raw.as_quat(scalar_first=True), conj(q_VI)) < 1e-12  # q_IV
     assert relative_angle(quat_from_align_vectors(u_V, u_I), q_VI) < 1e-12
+
+
+def test_reliability_3_the_convention_is_declared_never_guessed():
+    # The same four numbers mean different rotations scalar-first and scalar-last; the bridge always
+    # declares scalar_first=True, so it never depends on scipy's (scalar-last) default.
+    q = np.array([0.9, 0.3, -0.2, 0.25])
+    q /= np.linalg.norm(q)
+    ours = rotation_from_quat(q).as_matrix()
+    np.testing.assert_allclose(ours, dcm_from_quat(q).T, atol=8 * EPS)
+    scalar_last_reading = Rotation.from_quat(q).as_matrix()
+    assert np.abs(ours - scalar_last_reading).max() > 0.1
