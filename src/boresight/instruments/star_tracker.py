@@ -1,0 +1,594 @@
+"""One star-tracker head: mount, noise, slow error, exclusion angles and its q_TI telemetry ([SB] Sec. 2, 6).
+
+A head p carries the frame T = A_p = {a_p, b_p, c_p} of [SB] Sec. 2 (Fig. 2): the first axis
+``a_p`` is the optical axis (boresight), ``b_p`` and ``c_p`` span its focal plane. The head is fixed
+in the body B by its mount ``q_TB``; the *true* mount differs from the *nominal* (design) one by tens
+of arcseconds, and that difference is what the calibration estimates ([SB] Sec. 6). The head outputs
+its attitude ``q_TI`` at ``rate_hz``.
+
+Measurement model (:func:`simulate_head`)
+----------------------------------------
+* Reported times ``t_k = t_start + k / rate_hz`` from integer ``k`` (never a running sum), half-open
+  interval ``[t_start, t_stop)``; seconds since ``orbit.epoch``.
+* Time-tag offset ``time_tag_offset_s = t_reported − t_true``: the light was collected at
+  ``t_true = t_k − time_tag_offset_s`` (a positive offset means the tags are late). RELIABILITY 11:
+  10 ms at 0.015 °/s is 0.54".
+* Truth: ``q_TI_true = compose(q_TB_true, q_BI(t_true))``.
+* Error rotations in T axes: white noise ``δn ~ N(0, diag(σx², σx², σr²))`` (σx cross-boresight,
+  about ``b_p`` and ``c_p``; σr about the boresight ``a_p``) and an optional slow error ``δs(t_true)``
+  (:class:`GaussMarkovError` or :class:`PeriodicError`);
+  ``q_TI = canonical(compose(quat_from_rotvec(δn), compose(quat_from_rotvec(δs), q_TI_true)))``.
+  In the error convention of ``docs/conventions.md`` the estimate error of a sample is
+  ``rotvec(compose(q_TI_true, conj(q_TI))) ≈ −(δn + δs)`` (T axes).
+* The reported quaternion is canonical *per sample* (``q0 ≥ 0``), as real heads output it: the
+  series is not sign-continuous, and downstream code must make it so (RELIABILITY 4).
+* Validity from the geometry at ``t_true`` (:func:`exclusion_flags`): the angle between ``a_p`` and
+  the Sun, the Moon, and the angle of ``a_p`` above the Earth limb raised by an atmosphere margin.
+  Blinded samples are **kept**, with ``valid = False`` and a :class:`Blinding` bitmask naming the
+  reasons (RELIABILITY 12); their quaternion is still the model output (what a head that reports a
+  bad-quality flag would write), so that consumers must honour the flag.
+
+Defaults (assumptions, typical of current autonomous star trackers)
+-------------------------------------------------------------------
+8 Hz output ([SB]: 4-10 Hz; DESIGN §5); 1σ noise 2" cross-boresight and 20" about the boresight
+(the roll error of a small-field tracker is typically 6-10x the cross-boresight error, [Liebe2002]);
+field of view 10° half-angle (20° circular, e.g. Sodern HYDRA, Jena-Optronik ASTRO APS); exclusion
+half-angles Sun 30° (vendors quote 25-45° depending on baffle), Earth 20° above a limb raised by
+100 km of bright atmosphere (vendors quote 20-30°), Moon 10° (quoted 5-15°). These are scenario
+assumptions, not data of a particular product: every value is a parameter.
+
+References
+----------
+[Liebe2002] C. C. Liebe, "Accuracy performance of star trackers — a tutorial", IEEE Trans. Aerospace
+and Electronic Systems 38(2), 587-599, 2002.
+"""
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float64, check_finite
+from ..attitude import canonical, compose, dcm_from_quat, normalize, quat_from_rotvec
+from ..constants import ARCSEC, DEG
+from ..errors import InputError
+from ..frames.bodies import angle_above_earth_limb, moon_position_I, sun_position_I
+
+__all__ = [
+    "EPHEMERIS_STEP_S",
+    "SUN_ANGULAR_RADIUS",
+    "Blinding",
+    "GaussMarkovError",
+    "PeriodicError",
+    "StarTrackerHead",
+    "StarTrackerSamples",
+    "boresight_I",
+    "exclusion_flags",
+    "gauss_markov_series",
+    "reason_strings",
+    "sample_times",
+    "simulate_head",
+    "sun_moon_directions_I",
+]
+
+SUN_ANGULAR_RADIUS = 0.2666 * DEG
+"""Mean angular radius of the solar disk at 1 au [rad] (959.6"); also used for the Moon (~0.26°)."""
+
+
+class Blinding(enum.IntFlag):
+    """Reasons why a sample is invalid; combined as a bitmask (``uint8`` per sample)."""
+
+    SUN = 1
+    EARTH = 2
+    MOON = 4
+
+
+def reason_strings(flags):
+    """Reason text per sample from a :class:`Blinding` bitmask: ``""`` (valid), ``"sun"``, ``"sun+earth"``...
+
+    Parameters
+    ----------
+    flags : array_like of int, shape (...)
+        Bitmasks.
+
+    Returns
+    -------
+    ndarray of str, shape (...)
+    """
+    f = np.asarray(flags, dtype=np.uint8)
+    names = [(int(b), b.name.lower()) for b in Blinding]
+    table = np.array(["+".join(n for bit, n in names if k & bit) for k in range(8)], dtype=object)
+    return table[f & 7].astype(str)
+
+
+def _triple(value, name):
+    """A non-negative finite 3-tuple of floats from a scalar or a 3-sequence."""
+    arr = np.broadcast_to(as_float64(value, name), (3,)) if np.ndim(value) == 0 else as_float64(value, name)
+    if arr.shape != (3,):
+        raise InputError(
+            f"expected {name} as a scalar or 3 values (a_p, b_p, c_p axes), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise InputError(f"{name} must be finite and >= 0, got {arr.tolist()}")
+    return tuple(float(x) for x in arr)
+
+
+def gauss_markov_series(n, dt, sigma, tau, rng):
+    """Stationary first-order Gauss-Markov samples, ``x_k = φ x_{k−1} + σ √(1−φ²) w_k``, ``φ = e^{−dt/τ}``.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    dt : float
+        Constant sample spacing [s], > 0.
+    sigma : array_like, shape (m,)
+        Stationary standard deviation of each of m independent components (any unit; returned in it).
+    tau : float
+        Correlation time [s], > 0.
+    rng : numpy.random.Generator
+        Source of the draws (``n x m`` standard normals, in row order).
+
+    Returns
+    -------
+    ndarray, shape (n, m)
+        ``x_0 ~ N(0, σ²)`` (stationary start), ``cov(x_k, x_{k+j}) = σ² φ^j`` exactly.
+    """
+    from scipy.signal import lfilter
+
+    sigma = np.atleast_1d(as_float64(sigma, "sigma"))
+    if not (dt > 0 and math.isfinite(dt)) or not (tau > 0 and math.isfinite(tau)):
+        raise InputError(f"gauss_markov_series: dt and tau must be finite and > 0, got dt={dt}, tau={tau}")
+    w = rng.standard_normal((int(n), sigma.size))
+    if n == 0:
+        return w
+    phi = math.exp(-dt / tau)
+    gain = math.sqrt(-math.expm1(-2.0 * dt / tau))  # √(1 − φ²), accurate for dt ≪ τ
+    x = np.empty_like(w)
+    x[0] = w[0]
+    if n > 1:
+        x[1:], _ = lfilter([gain], [1.0, -phi], w[1:], axis=0, zi=phi * w[:1])
+    return x * sigma
+
+
+@dataclass(frozen=True)
+class GaussMarkovError:
+    """Slow error of a head: first-order Gauss-Markov rotation in T axes (thermo-elastic drift model).
+
+    Parameters
+    ----------
+    sigma_arcsec : float or 3 floats
+        Stationary 1σ about (a_p, b_p, c_p) ["] (a scalar applies to all three).
+    tau_s : float
+        Correlation time [s] (e.g. a few hundred seconds for thermal effects).
+    """
+
+    sigma_arcsec: tuple = (1.0, 1.0, 1.0)
+    tau_s: float = 600.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "sigma_arcsec", _triple(self.sigma_arcsec, "sigma_arcsec"))
+        tau = float(self.tau_s)
+        if not (tau > 0 and math.isfinite(tau)):
+            raise InputError(f"GaussMarkovError: tau_s must be finite and > 0, got {self.tau_s}")
+        object.__setattr__(self, "tau_s", tau)
+
+    def sample(self, t_s, dt, rng):
+        """Error rotation vectors [rad] in T, shape (n, 3), at ``n`` times spaced by ``dt`` [s]."""
+        n = np.shape(t_s)[0]
+        return gauss_markov_series(n, dt, np.array(self.sigma_arcsec) * ARCSEC, self.tau_s, rng)
+
+
+@dataclass(frozen=True)
+class PeriodicError:
+    """Slow error of a head: orbit-periodic rotation in T axes, ``δs_i(t) = A_i sin(2π t / P + φ_i)``.
+
+    ``t`` is the true measurement time in seconds since the orbit epoch (models the thermal cycle of
+    one orbit, or a field-of-view error swept once per orbit).
+
+    Parameters
+    ----------
+    amplitude_arcsec : float or 3 floats
+        Amplitudes about (a_p, b_p, c_p) ["].
+    period_s : float
+        Period [s] (e.g. ``orbit.period_s``).
+    phase_deg : float or 3 floats
+        Phases [deg].
+    """
+
+    amplitude_arcsec: tuple = (1.0, 1.0, 1.0)
+    period_s: float = 5640.0
+    phase_deg: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "amplitude_arcsec", _triple(self.amplitude_arcsec, "amplitude_arcsec"))
+        p = np.broadcast_to(as_float64(self.phase_deg, "phase_deg"), (3,))
+        if not np.all(np.isfinite(p)):
+            raise InputError(f"PeriodicError: phase_deg must be finite, got {self.phase_deg}")
+        object.__setattr__(self, "phase_deg", tuple(float(x) for x in p))
+        period = float(self.period_s)
+        if not (period > 0 and math.isfinite(period)):
+            raise InputError(f"PeriodicError: period_s must be finite and > 0, got {self.period_s}")
+        object.__setattr__(self, "period_s", period)
+
+    def sample(self, t_s, dt=None, rng=None):
+        """Error rotation vectors [rad] in T, shape (n, 3), at true times ``t_s`` [s] (no draws)."""
+        t = as_float64(t_s, "t_s")[..., None]
+        arg = 2.0 * math.pi * t / self.period_s + np.array(self.phase_deg) * DEG
+        return np.array(self.amplitude_arcsec) * ARCSEC * np.sin(arg)
+
+
+def _unit_quat(q, name):
+    q = as_float64(q, name, trailing=(4,))
+    if q.shape != (4,):
+        raise InputError(f"expected {name} of shape (4,), got {q.shape}")
+    return tuple(float(x) for x in canonical(normalize(q, name=name)))
+
+
+@dataclass(frozen=True)
+class StarTrackerHead:
+    """Parameters of one star-tracker head (see the module docstring for the model and the defaults).
+
+    Parameters
+    ----------
+    name : str
+        Head name used in telemetry (e.g. ``"ST1"``).
+    index : int
+        Position of the head in its cluster (0-based); the tracker column of the telemetry.
+    q_TB_nominal, q_TB_true : 4 floats
+        Nominal (design) and true mount, attitude of T relative to B (scalar first, stored canonical).
+    rate_hz : float
+        Output rate [Hz].
+    time_tag_offset_s : float
+        ``t_reported − t_true`` [s].
+    sigma_cross_arcsec, sigma_roll_arcsec : float
+        1σ white noise about ``b_p``/``c_p`` (cross-boresight) and about ``a_p`` (roll) ["].
+    slow_error : GaussMarkovError or PeriodicError or None
+        Optional slow error.
+    fov_half_angle_deg : float
+        Half-angle of the circular field of view [deg] (metadata for star counts; the exclusion
+        half-angles below are measured from the boresight and already include it).
+    sun_exclusion_deg, earth_exclusion_deg, moon_exclusion_deg : float
+        Minimum angle [deg] between the boresight and the Sun / the Earth limb (raised by
+        ``earth_margin_height_m``) / the Moon for a valid sample; 0 (Sun, Moon) or −90 (Earth)
+        switches a test off.
+    earth_margin_height_m : float
+        Atmosphere margin added to the Earth radius for the limb [m].
+    """
+
+    name: str
+    index: int
+    q_TB_nominal: tuple
+    q_TB_true: tuple
+    rate_hz: float = 8.0
+    time_tag_offset_s: float = 0.0
+    sigma_cross_arcsec: float = 2.0
+    sigma_roll_arcsec: float = 20.0
+    slow_error: GaussMarkovError | PeriodicError | None = None
+    fov_half_angle_deg: float = 10.0
+    sun_exclusion_deg: float = 30.0
+    earth_exclusion_deg: float = 20.0
+    earth_margin_height_m: float = 100e3
+    moon_exclusion_deg: float = 10.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "index", int(self.index))
+        object.__setattr__(self, "q_TB_nominal", _unit_quat(self.q_TB_nominal, "q_TB_nominal"))
+        object.__setattr__(self, "q_TB_true", _unit_quat(self.q_TB_true, "q_TB_true"))
+        checks = {
+            "rate_hz": (0.0, math.inf, False),
+            "time_tag_offset_s": (-math.inf, math.inf, True),
+            "sigma_cross_arcsec": (0.0, math.inf, True),
+            "sigma_roll_arcsec": (0.0, math.inf, True),
+            "fov_half_angle_deg": (0.0, 90.0, False),
+            "sun_exclusion_deg": (0.0, 180.0, True),
+            "earth_exclusion_deg": (-90.0, 180.0, True),
+            "earth_margin_height_m": (0.0, math.inf, True),
+            "moon_exclusion_deg": (0.0, 180.0, True),
+        }
+        for name, (lo, hi, closed) in checks.items():
+            v = float(getattr(self, name))
+            ok = math.isfinite(v) and v <= hi and (v >= lo if closed else v > lo)
+            if not ok:
+                bound = "[" if closed else "("
+                raise InputError(
+                    f"StarTrackerHead {self.name!r}: {name} must be finite and in {bound}{lo}, {hi}], got {v}"
+                )
+            object.__setattr__(self, name, v)
+        if self.slow_error is not None and not isinstance(self.slow_error, GaussMarkovError | PeriodicError):
+            raise InputError(
+                f"StarTrackerHead {self.name!r}: slow_error must be GaussMarkovError, PeriodicError or None,"
+                f" got {type(self.slow_error).__name__}"
+            )
+
+    @property
+    def sigma_T(self):
+        """1σ white noise about (a_p, b_p, c_p) [rad], shape (3,)."""
+        return np.array([self.sigma_roll_arcsec, self.sigma_cross_arcsec, self.sigma_cross_arcsec]) * ARCSEC
+
+    @property
+    def boresight_B_nominal(self):
+        """Nominal boresight ``a_p`` in B, shape (3,)."""
+        return dcm_from_quat(self.q_TB_nominal)[0]
+
+    @property
+    def boresight_B_true(self):
+        """True boresight ``a_p`` in B, shape (3,)."""
+        return dcm_from_quat(self.q_TB_true)[0]
+
+
+def _readonly(a):
+    a = np.array(a, copy=True, order="C")  # never freeze the caller's array
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class StarTrackerSamples:
+    """Telemetry of one head over an interval, with the truth in separate fields.
+
+    Attributes
+    ----------
+    head : StarTrackerHead
+        The head that produced the samples.
+    t_s : ndarray, shape (n,)
+        Reported time tags [s since the orbit epoch].
+    q_TI : ndarray, shape (n, 4)
+        Measured attitude of T relative to I, unit, canonical per sample (q0 ≥ 0): not continuous.
+    valid : ndarray of bool, shape (n,)
+        ``flags == 0``.
+    flags : ndarray of uint8, shape (n,)
+        :class:`Blinding` bitmask (0: valid); :attr:`reasons` gives text.
+    sun_angle, moon_angle, earth_limb_angle : ndarray, shape (n,)
+        Geometry at ``t_true_s`` [rad]: boresight to Sun and Moon centres, and boresight above the
+        Earth limb raised by the head's margin (negative: looking at the Earth).
+    t_true_s : ndarray, shape (n,)
+        True measurement times ``t_s − time_tag_offset_s`` [s]  (truth).
+    q_TI_true : ndarray, shape (n, 4)
+        True attitude at ``t_true_s`` (truth; sign as it comes from ``q_BI_fn``, not canonicalised).
+    noise_T, slow_error_T : ndarray, shape (n, 3)
+        The injected white-noise and slow-error rotation vectors in T [rad] (truth).
+    """
+
+    head: StarTrackerHead
+    t_s: np.ndarray
+    q_TI: np.ndarray
+    valid: np.ndarray
+    flags: np.ndarray
+    sun_angle: np.ndarray
+    moon_angle: np.ndarray
+    earth_limb_angle: np.ndarray
+    t_true_s: np.ndarray
+    q_TI_true: np.ndarray
+    noise_T: np.ndarray
+    slow_error_T: np.ndarray
+
+    def __post_init__(self):
+        for name in (
+            "t_s", "q_TI", "valid", "flags", "sun_angle", "moon_angle", "earth_limb_angle",
+            "t_true_s", "q_TI_true", "noise_T", "slow_error_T",
+        ):  # fmt: skip
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    def __len__(self):
+        return self.t_s.shape[0]
+
+    @property
+    def reasons(self):
+        """Reason text per sample (``""`` when valid, else e.g. ``"sun"`` or ``"earth+moon"``)."""
+        return reason_strings(self.flags)
+
+    def blinded_intervals(self):
+        """Runs of consecutive samples with the same non-zero flags (RELIABILITY 12: reported per head).
+
+        Returns
+        -------
+        list of (float, float, str)
+            ``(t_first_s, t_last_s, reason)``: reported times of the first and last sample of each
+            run, in time order.
+        """
+        f = self.flags
+        if f.size == 0:
+            return []
+        starts = np.flatnonzero(np.r_[True, f[1:] != f[:-1]])
+        ends = np.r_[starts[1:] - 1, f.size - 1]
+        text = reason_strings(f[starts])
+        return [
+            (float(self.t_s[a]), float(self.t_s[b]), str(r))
+            for a, b, r in zip(starts, ends, text, strict=True)
+            if f[a]
+        ]
+
+    def flag_counts(self):
+        """Number of samples blinded by each cause (a sample may count under several), plus totals."""
+        out = {b.name.lower(): int(np.count_nonzero(self.flags & b)) for b in Blinding}
+        out["invalid"] = int(np.count_nonzero(~self.valid))
+        out["total"] = len(self)
+        return out
+
+
+def sample_times(t_start, t_stop, rate_hz):
+    """Reported sample times ``t_start + k / rate_hz`` for integer k, in the half-open ``[t_start, t_stop)``.
+
+    A time within 1 ns below ``t_stop`` counts as ``t_stop`` (excluded), so that e.g. 1000 s at 8 Hz
+    is exactly 8000 samples despite rounding.
+    """
+    t_start, t_stop, rate_hz = float(t_start), float(t_stop), float(rate_hz)
+    if not (math.isfinite(t_start) and math.isfinite(t_stop)) or t_stop < t_start:
+        raise InputError(f"expected finite t_start <= t_stop, got t_start={t_start}, t_stop={t_stop}")
+    if not (rate_hz > 0 and math.isfinite(rate_hz)):
+        raise InputError(f"rate_hz must be finite and > 0, got {rate_hz}")
+    n = max(0, math.ceil((t_stop - t_start) * rate_hz - 1e-9 * rate_hz))
+    return t_start + np.arange(n, dtype=np.float64) / rate_hz
+
+
+EPHEMERIS_STEP_S = 60.0
+"""Node spacing [s] of the Sun and Moon geocentric positions interpolated by :func:`sun_moon_directions_I`."""
+
+
+def sun_moon_directions_I(epoch, t_s, r_I, step_s=EPHEMERIS_STEP_S):
+    """Unit vectors from the spacecraft to the Sun and the Moon in I, for many sample times.
+
+    The geocentric positions (``erfa.epv00``, ``erfa.moon98`` through
+    :mod:`boresight.frames.bodies`) are evaluated on nodes ``step_s`` apart spanning ``t_s`` and
+    interpolated linearly per component; the spacecraft parallax uses the exact ``r_I`` of each
+    sample. The interpolation error is at most ``a Δt² / 8`` for the geocentric acceleration
+    ``a`` (Sun 6e-3 m/s², Moon 2.7e-3 m/s²): < 3 m at 60 s, i.e. < 1e-8 rad in direction, far below
+    any exclusion margin. It makes a 1000 s, 8 Hz head ~40x cheaper than one ``epv00`` per sample.
+
+    Parameters
+    ----------
+    epoch : Epoch
+        Time origin of ``t_s``.
+    t_s : array_like, shape (n,)
+        Sample times [s].
+    r_I : array_like, shape (n, 3)
+        Spacecraft geocentric positions in I [m].
+    step_s : float
+        Node spacing [s].
+
+    Returns
+    -------
+    sun_I, moon_I : ndarray, shape (n, 3)
+    """
+    t = as_float64(t_s, "t_s")
+    check_finite(t, "t_s", components=0)
+    r = as_float64(r_I, "r_I", trailing=(3,))
+    if t.ndim != 1 or r.shape != (t.size, 3):
+        raise InputError(f"expected t_s of shape (n,) and r_I of shape (n, 3), got {t.shape} and {r.shape}")
+    if t.size == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    t0, t1 = float(t.min()), float(t.max())
+    m = max(1, math.ceil((t1 - t0) / step_s))
+    nodes = t0 + (t1 - t0) * np.arange(m + 1) / m
+    out = []
+    for pos in (sun_position_I(epoch, nodes), moon_position_I(epoch, nodes)):
+        p = np.stack([np.interp(t, nodes, pos[:, i]) for i in range(3)], axis=-1) - r
+        out.append(p / np.linalg.norm(p, axis=-1, keepdims=True))
+    return out[0], out[1]
+
+
+def boresight_I(q_TI):
+    """Boresight ``a_p`` in I components, shape (..., 3): row 0 of ``C_TI`` (``v_T = C_TI v_I``)."""
+    return dcm_from_quat(q_TI)[..., 0, :]
+
+
+def _angle_between(u, v):
+    """Angle [rad] between vectors (atan2 of |u × v| and u·v; accurate at all angles)."""
+    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.einsum("...i,...i->...", u, v))
+
+
+def exclusion_flags(head, a_I, r_I, sun_I, moon_I):
+    """Blinding of a head from the geometry: Sun, Earth limb (with margin) and Moon exclusion angles.
+
+    Parameters
+    ----------
+    head : StarTrackerHead
+        Supplies the exclusion half-angles and the atmosphere margin height.
+    a_I : array_like, shape (..., 3)
+        Boresight unit vectors in I (:func:`boresight_I`).
+    r_I : array_like, shape (..., 3)
+        Spacecraft geocentric position in I [m].
+    sun_I, moon_I : array_like, shape (..., 3)
+        Unit vectors from the spacecraft to the Sun and the Moon in I.
+
+    Returns
+    -------
+    flags : ndarray of uint8, shape (...)
+        :class:`Blinding` bitmask. A cause is set when its angle is strictly *below* its limit
+        (a boresight exactly at the limit is valid).
+    sun_angle, moon_angle, earth_limb_angle : ndarray, shape (...)
+        The angles [rad] that were compared.
+
+    Notes
+    -----
+    A Sun or Moon whose centre lies more than its disk radius (:data:`SUN_ANGULAR_RADIUS`) below the
+    hard Earth limb (no margin) is occulted and does not blind; the boresight is then necessarily
+    near the Earth, so the Earth test decides. Without this, an eclipse would wrongly blind a head
+    that points within the Sun cone but far above the limb.
+    """
+    a = as_float64(a_I, "a_I", trailing=(3,))
+    check_finite(a, "a_I")
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    sun = as_float64(sun_I, "sun_I", trailing=(3,))
+    moon = as_float64(moon_I, "moon_I", trailing=(3,))
+    sun_angle = _angle_between(a, sun)
+    moon_angle = _angle_between(a, moon)
+    limb = angle_above_earth_limb(a, r_I, margin_height=head.earth_margin_height_m)
+    sun_up = angle_above_earth_limb(sun, r_I) >= -SUN_ANGULAR_RADIUS
+    moon_up = angle_above_earth_limb(moon, r_I) >= -SUN_ANGULAR_RADIUS
+    sun_hit = sun_up & (sun_angle < head.sun_exclusion_deg * DEG)
+    earth_hit = limb < head.earth_exclusion_deg * DEG
+    moon_hit = moon_up & (moon_angle < head.moon_exclusion_deg * DEG)
+    flags = (
+        sun_hit * int(Blinding.SUN) | earth_hit * int(Blinding.EARTH) | moon_hit * int(Blinding.MOON)
+    ).astype(np.uint8)
+    return flags, sun_angle, moon_angle, limb
+
+
+def simulate_head(head, q_BI_fn: Callable, t_start, t_stop, orbit, rng):
+    """Simulate the q_TI telemetry of one head over ``[t_start, t_stop)`` (model: module docstring).
+
+    Parameters
+    ----------
+    head : StarTrackerHead
+        The head.
+    q_BI_fn : callable
+        ``q_BI_fn(t) -> q_BI``: true body attitude, shape (n, 4), at true times ``t`` (shape (n,),
+        seconds since ``orbit.epoch``), vectorised.
+    t_start, t_stop : float
+        Interval of the *reported* times [s since ``orbit.epoch``].
+    orbit : Orbit
+        Spacecraft orbit (``epoch`` and ``position_velocity_I``) for the exclusion geometry.
+    rng : numpy.random.Generator
+        Draws, in this order: white noise ``(n, 3)`` standard normals (axes a_p, b_p, c_p), then the
+        slow error's draws (Gauss-Markov: ``(n, 3)``).
+
+    Returns
+    -------
+    StarTrackerSamples
+    """
+    if not isinstance(head, StarTrackerHead):
+        raise InputError(f"simulate_head: expected a StarTrackerHead, got {type(head).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"simulate_head: rng must be a numpy Generator (seeded), got {type(rng).__name__}")
+    t_rep = sample_times(t_start, t_stop, head.rate_hz)
+    n = t_rep.size
+    t_true = t_rep - head.time_tag_offset_s
+    q_BI = np.asarray(q_BI_fn(t_true)) if n else np.empty((0, 4))
+    if q_BI.shape != (n, 4):
+        raise InputError(f"q_BI_fn must return shape ({n}, 4) for {n} times, got {q_BI.shape}")
+    q_BI = normalize(q_BI, t=t_true, name="q_BI_fn(t)")
+    q_TI_true = compose(np.array(head.q_TB_true), q_BI)
+
+    noise = rng.standard_normal((n, 3)) * head.sigma_T
+    if head.slow_error is None:
+        slow = np.zeros((n, 3))
+    else:
+        slow = head.slow_error.sample(t_true, 1.0 / head.rate_hz, rng)
+    q_TI = canonical(compose(quat_from_rotvec(noise), compose(quat_from_rotvec(slow), q_TI_true)))
+
+    if n:
+        r_I, _ = orbit.position_velocity_I(t_true)
+        sun_I, moon_I = sun_moon_directions_I(orbit.epoch, t_true, r_I)
+        flags, sun_angle, moon_angle, limb = exclusion_flags(head, boresight_I(q_TI_true), r_I, sun_I, moon_I)
+    else:
+        flags = np.zeros(0, dtype=np.uint8)
+        sun_angle = moon_angle = limb = np.zeros(0)
+    return StarTrackerSamples(
+        head=head,
+        t_s=t_rep,
+        q_TI=q_TI,
+        valid=flags == 0,
+        flags=flags,
+        sun_angle=sun_angle,
+        moon_angle=moon_angle,
+        earth_limb_angle=limb,
+        t_true_s=t_true,
+        q_TI_true=q_TI_true,
+        noise_T=noise,
+        slow_error_T=slow,
+    )
