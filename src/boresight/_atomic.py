@@ -8,6 +8,12 @@ import tempfile
 __all__ = ["atomic_output", "write_text_atomic"]
 
 
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_output(path, mode="w", *, encoding="utf-8"):
     """Open a temporary file beside ``path`` for writing; rename it onto ``path`` on success.
@@ -25,6 +31,7 @@ def atomic_output(path, mode="w", *, encoding="utf-8"):
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         pathlib.Path(tmp).unlink(missing_ok=True)

@@ -390,3 +390,17 @@ def test_shape_and_value_errors_name_the_problem(rng):
         quest(np.zeros((4, 3)), u)
     with pytest.raises(InputError, match=r"window 1 has the range \[5, 3\)"):
         quest_ragged(u, u, [0, 5], [3, 3])
+
+
+def test_fully_masked_window_is_invalid_without_warnings(rng):
+    u = sphere(rng, (3, 4))
+    mask = np.ones((3, 4), dtype=bool)
+    mask[1] = False
+    for kwargs in ({"sigma": np.full((3, 4), 1e-5)}, {}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            res = quest(u, u, mask=mask, **kwargs)
+        np.testing.assert_array_equal(res.valid, [True, False, True])
+        assert np.isnan(res.q[1]).all()
+        assert np.isnan(res.cov[1]).all()
+        assert res.n_dropped == 0  # masked entries are padding, not dropped data

@@ -512,11 +512,9 @@ def _solve(method, u_V, u_I, weights, sigma, mask, max_iter, condition_warn):
     Cs = _dcm_soa(q)  # (3, 3, W)
     res = b - np.matmul(r, np.ascontiguousarray(Cs.transpose(2, 1, 0)))  # u_V − C u_I
     loss = 0.5 * wsum * np.einsum("wn,wn->w", a, np.einsum("wnk,wnk->wn", res, res))  # [SB] Eq. (2)
-    if cov_source == "sigma":
-        var = 1.0 / wsum
-    else:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            var = 2.0 * loss / ((2.0 * n_used - 3.0) * wsum)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = 1.0 / wsum if cov_source == "sigma" else 2.0 * loss / ((2.0 * n_used - 3.0) * wsum)
+    var = np.where(valid, var, 0.0)  # windows without weight are invalid; their cov is NaN-filled below
     # Shuster: P = [Σ w_i (I − b_i b_iᵀ)]⁻¹ with b_i = C u_I,i, that is C G⁻¹ Cᵀ / Σw
     g00, g01, g02, g11, g12, g22 = Ginv
     Gi = np.array([[g00, g01, g02], [g01, g11, g12], [g02, g12, g22]]) * var

@@ -1,4 +1,4 @@
-"""Readers and writers (telemetry CSV, TOML, CCSDS, reports).
+"""Readers and writers of run directories: telemetry CSV, instrument TOML, the simulated run (``run_writer``).
 
 Atomic output (RELIABILITY 25) lives in the bottom layer (``boresight._atomic``) because every
 layer that writes files uses it; it is re-exported here.

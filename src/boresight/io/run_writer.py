@@ -1,0 +1,301 @@
+"""Writing a simulated run directory (formats in ``docs/formats.md``; the ``boresight simulate`` command).
+
+:func:`write_run` writes the files of a :class:`~boresight.simulation.run.SimulationResult`, every
+one atomically; :func:`simulate_to_dir` simulates and writes. ``truth.json`` is written apart from
+the telemetry: nothing in the calibration reads it.
+"""
+
+import json
+import math
+import pathlib
+from collections.abc import Callable
+
+import numpy as np
+
+from .._atomic import write_text_atomic
+from ..attitude import compose, conj, rotvec_from_quat
+from ..constants import ARCSEC
+from ..frames.ephemeris_table import tabulate
+from ..frames.oem import write_oem
+from ..frames.orbit_csv import write_orbit_csv
+from ..simulation.run import simulate
+from ..sky import write_csv
+from .telemetry import write_star_trackers_csv, write_telescope_stars_csv
+
+__all__ = ["RUN_FILES", "instrument_toml", "simulate_to_dir", "truth_document", "write_run"]
+
+RUN_FILES = (
+    "instrument.toml",
+    "orbit.csv",
+    "star_trackers.csv",
+    "telescope_stars.csv",
+    "catalog.csv",
+    "scenario.toml",
+    "seed",
+    "truth.json",
+)
+"""Files of a run directory (``orbit.oem`` too when ``[orbit] write_oem``)."""
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return repr(float(v))
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list | tuple | np.ndarray):
+        return "[" + ", ".join(_toml_value(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)) + "]"
+    raise TypeError(type(v))  # pragma: no cover
+
+
+def _toml_table(name, items, array=False):
+    out = [f"[[{name}]]" if array else f"[{name}]"]
+    out += [f"{k} = {_toml_value(v)}" for k, v in items]
+    return out
+
+
+def instrument_toml(result):
+    """Text of ``instrument.toml``: what the ground knows (nominal geometry, noise specs), no truth."""
+    w = result.world
+    sc, geo = w.scenario, w.geometry.nominal()
+    from ..instruments.telescope import Q_VS0
+
+    out = [
+        "# boresight instrument description: what the ground knows (nominal design, noise specifications).",
+        "# The true misalignments are NOT here (truth.json holds them, apart). Formats: docs/formats.md.",
+        'format = "boresight-instrument"',
+        'format_version = "1"',
+        f"epoch = {_toml_value(w.epoch.iso(9))}",
+        'time_scale = "UTC"',
+        f"quaternion_convention = {_toml_value('scalar-first, passive, q_XY: v_X = C(q) v_Y')}",
+        "",
+    ]
+    out += _toml_table(
+        "scan",
+        [("axis", sc.scan.axis), ("rate_deg_s", sc.scan.rate_deg_s), ("duration_s", sc.scan.duration_s)],
+    )
+    out += ["", "[cover]", f"open_s = {_toml_value([list(x) for x in sc.cover.open_s])}", ""]
+    out += _toml_table(
+        "telescope",
+        [
+            ("focal_length_m", geo.focal_length_m),
+            ("pixel_pitch_m", geo.pixel_pitch_m),
+            ("chip_columns", list(geo.chip_columns)),
+            ("chip_gap_m", geo.chip_gap_m),
+            ("tdi_stages", geo.tdi_stages),
+            ("line_period_s", geo.line_period_s),
+            ("readout_line_m", geo.readout_line_m),
+            ("magnitude_limit", geo.magnitude_limit),
+            ("distortion_k1", geo.distortion_k1),
+            ("q_SB_nominal", [1.0, 0.0, 0.0, 0.0]),
+            ("q_VS_nominal", Q_VS0.tolist()),
+        ],
+    )
+    n = geo.noise
+    out += [
+        "",
+        *_toml_table(
+            "telescope.noise",
+            [
+                ("centroid_sigma_arcsec", n.sigma_ref_arcsec),
+                ("centroid_ref_mag", n.ref_magnitude),
+                ("centroid_floor_arcsec", n.sigma_floor_arcsec),
+                ("drift_sigma_px", n.drift_sigma_ref_px),
+                ("magnitude_sigma_mag", n.magnitude_sigma_mag),
+            ],
+        ),
+    ]
+    st = sc.star_trackers
+    out += [
+        "",
+        *_toml_table(
+            "cluster",
+            [
+                ("n_heads", st.n_heads),
+                ("cone_half_angle_deg", st.cone_half_angle_deg),
+                ("cone_axis", st.cone_axis),
+                ("first_azimuth_deg", st.first_azimuth_deg),
+                ("frame_A", "chordal mean of the body frames seen through each head's nominal mount"),
+            ],
+        ),
+    ]
+    for h in w.cluster.heads:
+        out += [
+            "",
+            *_toml_table(
+                "star_trackers",
+                [
+                    ("index", h.index),
+                    ("name", h.name),
+                    ("q_TB_nominal", list(h.q_TB_nominal)),
+                    ("rate_hz", h.rate_hz),
+                    ("sigma_cross_arcsec", h.sigma_cross_arcsec),
+                    ("sigma_roll_arcsec", h.sigma_roll_arcsec),
+                    ("fov_half_angle_deg", h.fov_half_angle_deg),
+                    ("sun_exclusion_deg", h.sun_exclusion_deg),
+                    ("earth_exclusion_deg", h.earth_exclusion_deg),
+                    ("earth_margin_height_m", h.earth_margin_height_m),
+                    ("moon_exclusion_deg", h.moon_exclusion_deg),
+                ],
+                array=True,
+            ),
+        ]
+    return "\n".join(out) + "\n"
+
+
+def _q(q):
+    return [float(x) for x in np.asarray(q, dtype=np.float64).tolist()]
+
+
+def truth_document(result):
+    """The ``truth.json`` document (a dict; schema in ``docs/formats.md``)."""
+    from ..instruments.telescope import Q_VS0
+
+    w = result.world
+    sc, geo, motion, cluster = w.scenario, w.geometry, w.motion, w.cluster
+    n = max(1, round(sc.scan.duration_s * sc.truth.attitude_rate_hz))
+    t = np.arange(n + 1, dtype=np.float64) / sc.truth.attitude_rate_hz
+    t = t[t <= sc.scan.duration_s + 1e-9]
+    q_AB = cluster.true_q_AB()
+    q_TA = cluster.true_q_TA()
+    q_VS = geo.q_VS
+    q_VA = compose(q_VS, compose(w.q_SB, conj(q_AB)))
+    err_VA = rotvec_from_quat(compose(q_VA, conj(Q_VS0)))
+    heads = []
+    for p, h in enumerate(cluster.heads):
+        heads.append(
+            {
+                "index": h.index,
+                "name": h.name,
+                "q_TB_nominal": _q(h.q_TB_nominal),
+                "q_TB_true": _q(h.q_TB_true),
+                "mount_error_T_arcsec": (w.mount_errors_T[p] / ARCSEC).tolist(),
+                "q_TA": _q(q_TA[p]),
+                "time_tag_offset_s": h.time_tag_offset_s,
+            }
+        )
+    reg = result.registrations
+    keep = result.telescope_keep
+    tr = reg.truth
+    res = motion.residual
+    return {
+        "format": "boresight-truth",
+        "format_version": "1",
+        "scenario": sc.scenario.name,
+        "seed": w.seed,
+        "time_scale": "UTC",
+        "epoch": w.epoch.iso(9),
+        "quaternion_convention": "scalar-first, passive, q_XY: v_X = C(q) v_Y",
+        "attitude": {
+            "rate_hz": sc.truth.attitude_rate_hz,
+            "t_s": t.tolist(),
+            "q_BI": motion.q_BI(t).tolist(),
+            "omega_BI_B_rad_s": motion.omega_BI_B(t).tolist(),
+        },
+        "motion": {
+            "q_BI0": _q(motion.q_BI0),
+            "rate_rad_s": motion.rate,
+            "axis": sc.scan.axis,
+            "residual": {
+                "amplitude_rad": res.amplitude.tolist(),
+                "freq_hz": res.freq_hz.tolist(),
+                "phase_rad": res.phase.tolist(),
+                "axis": res.axis.tolist(),
+            },
+            "residual_rms_arcsec": (motion.residual_rms() / ARCSEC).tolist(),
+        },
+        "telescope": {
+            "q_SB": _q(w.q_SB),
+            "misalignment_S_arcsec": list(sc.truth.telescope_misalignment_arcsec),
+            "q_VS": _q(q_VS),
+            "ccd_roll_arcsec": sc.truth.ccd_roll_arcsec,
+            "ccd_tilt_arcsec": list(sc.truth.ccd_tilt_arcsec),
+            "ccd_offset_um": list(sc.truth.ccd_offset_um),
+            "line_period_s": geo.line_period_s,
+        },
+        "star_trackers": {"q_AB": _q(q_AB), "heads": heads},
+        "alignment": {
+            "q_VA": _q(q_VA),
+            "q_VA_nominal": _q(Q_VS0),
+            "error_V_arcsec": (err_VA / ARCSEC).tolist(),
+            "error_angle_arcsec": float(np.linalg.norm(err_VA) / ARCSEC),
+        },
+        "telescope_registrations": {
+            "written": keep.tolist(),
+            "catalog_id": [int(x) for x in result.sky.ids[reg.star_index]],
+            "t_s": tr.t_s.tolist(),
+            "t_enter_s": tr.t_enter_s.tolist(),
+            "column_px": tr.column_px.tolist(),
+            "drift_px": tr.drift_px.tolist(),
+            "mag": tr.magnitude.tolist(),
+        },
+        "faults": result.faults,
+        "statistics": result.info,
+    }
+
+
+def write_run(result, run_dir):
+    """Write the run directory of ``result`` (every file atomically); returns the paths written."""
+    w = result.world
+    sc = w.scenario
+    run = pathlib.Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    paths = [run / "instrument.toml"]
+    write_text_atomic(paths[-1], instrument_toml(result))
+    step = sc.orbit.sample_step_s
+    T = sc.scan.duration_s
+    k = np.arange(math.floor(T / step + 1e-9) + 1)
+    t_orb = k * step
+    if t_orb[-1] < T:
+        t_orb = np.append(t_orb, T)
+    table = tabulate(w.orbit, t_orb)
+    paths.append(write_orbit_csv(run / "orbit.csv", table, object_name=sc.scenario.name))
+    if sc.orbit.write_oem:
+        paths.append(
+            write_oem(run / "orbit.oem", table, creation_date=w.epoch.iso(3), object_name=sc.scenario.name)
+        )
+    rec = result.tracker_records
+    paths.append(
+        write_star_trackers_csv(
+            run / "star_trackers.csv",
+            w.epoch,
+            rec.t_s,
+            rec.tracker,
+            rec.q_TI,
+            rec.valid,
+            rec.flags,
+            head_names=[h.name for h in w.cluster.heads],
+        )
+    )
+    reg, keep = result.registrations, result.telescope_keep
+    chips = ",".join(str(c) for c in w.geometry.chip_columns)
+    paths.append(
+        write_telescope_stars_csv(
+            run / "telescope_stars.csv",
+            w.epoch,
+            reg.t_s[keep],
+            reg.chip[keep],
+            reg.column_px[keep],
+            reg.drift_px[keep],
+            reg.magnitude[keep],
+            mag_band=result.sky.mag_band or "G",
+            extra=[("chip_columns", chips), ("tdi_stages", str(w.geometry.tdi_stages))],
+        )
+    )
+    paths.append(write_csv(run / "catalog.csv", result.catalog, name=result.catalog.name))
+    paths.append(write_text_atomic(run / "scenario.toml", sc.text))
+    paths.append(write_text_atomic(run / "seed", f"{w.seed}\n"))
+    doc = truth_document(result)
+    paths.append(write_text_atomic(run / "truth.json", json.dumps(doc, indent=1, allow_nan=False) + "\n"))
+    return paths
+
+
+def simulate_to_dir(scenario, run_dir, seed=None, *, progress: Callable | None = None):
+    """:func:`simulate` then :func:`write_run`; returns ``(result, paths)``."""
+    result = simulate(scenario, seed, progress=progress)
+    if progress is not None:
+        progress("writing", 6, 6)
+    return result, write_run(result, run_dir)

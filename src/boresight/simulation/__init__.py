@@ -1,0 +1,32 @@
+"""Truth motion, scenarios and telemetry generation: the ``simulate`` job (DESIGN §1-2, §5).
+
+* :mod:`~boresight.simulation.motion`: the ACAC truth attitude (constant-rate scan about b2 plus
+  analytic residual motion; exact rate at any time).
+* :mod:`~boresight.simulation.scenario`: scenario TOML with unit-suffixed keys, validated; the
+  built-in reference scenario ``paper-acac``.
+* :mod:`~boresight.simulation.faint_stars`: optional synthetic stars beyond the catalog's G = 10.
+* :mod:`~boresight.simulation.faults`: fault injection for robustness tests.
+* :mod:`~boresight.simulation.run`: the simulator (:mod:`boresight.io.run_writer` writes the run
+  directory, ``docs/formats.md``).
+
+Every random draw comes from a Generator seeded by the scenario's seed; no wall clock is read.
+"""
+
+from .motion import ResidualTerms, ScanMotion, coloured_noise_terms, sinusoid_terms
+from .run import SimulationResult, World, build_world, simulate
+from .scenario import BUILTIN_SCENARIOS, Scenario, load_scenario, parse_scenario
+
+__all__ = [
+    "BUILTIN_SCENARIOS",
+    "ResidualTerms",
+    "ScanMotion",
+    "Scenario",
+    "SimulationResult",
+    "World",
+    "build_world",
+    "coloured_noise_terms",
+    "load_scenario",
+    "parse_scenario",
+    "simulate",
+    "sinusoid_terms",
+]
