@@ -162,12 +162,12 @@ def not_built_yet():
     """What the demo does not run yet, said plainly."""
     return "\n".join(
         [
-            "Built but not exercised by this demo: time scales, Earth frames, orbits, star catalogs",
-            "and apparent directions (their tests run in `make test`).",
-            "Not built yet, so not run and not reported: TDI telescope and star-tracker models and",
-            "the scenario simulator; the calibration pipeline (cluster attitude, star identification,",
-            "alignment q_VA, CCD roll, CRLB); Monte Carlo studies; Earth-observation refinement and",
-            "reconstruction.",
+            "Built but not exercised by this demo: time scales, Earth frames, orbits, star catalogs,",
+            "apparent directions, the instrument models and the simulator (`boresight simulate",
+            "paper-acac -o RUN_DIR` writes the reference run; their tests run in `make test`).",
+            "Not built yet, so not run and not reported: the calibration pipeline (cluster attitude,",
+            "star identification, alignment q_VA, CCD roll, CRLB); Monte Carlo studies;",
+            "Earth-observation refinement and reconstruction.",
         ]
     )
 
