@@ -76,7 +76,6 @@ def _proper_motion_pad(catalog, epoch, t):
 
 def _candidates(catalog, epoch, orbit, t, u_V, u_pred_I, C_VI_nom, att_ok, radius, pad, mag, cfg):
     """(transit, star) pairs within the wide radius of the prediction, on apparent directions."""
-    n = t.size
     live = np.flatnonzero(att_ok)
     empty = _Pairs(
         np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros((0, 3)), np.zeros(0, bool)
@@ -103,5 +102,4 @@ def _candidates(catalog, epoch, orbit, t, u_V, u_pred_I, C_VI_nom, att_ok, radiu
     keep = ang <= radius[pi]
     dm = np.abs(mag[pi] - catalog.mag[pj])
     mag_ok = ~(dm > cfg.magnitude_gate_mag + cfg.band_mismatch_mag)  # NaN magnitude: no gate
-    del n
     return _Pairs(pi[keep], pj[keep], c_nom[keep], mag_ok[keep])
