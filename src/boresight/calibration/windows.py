@@ -1,0 +1,398 @@
+"""Telescope attitude q_VI(t) by moving windows of star transits ([SB] Sec. 5; RELIABILITY 14-16).
+
+[SB] Sec. 5: the N registered stars, "arranged in the order of increasing the time moments t_s of
+their registration without omission", are grouped into frames (windows) of an odd number n of
+stars, "each next frame includes only one additional star"; the i-th frame is tied to the time of
+its central star, and QUEST gives the attitude there. The window sequence is then filtered by the
+Savitzky-Golay method (on Rodrigues/MRP vectors).
+
+Motion compensation (beyond the paper's text)
+---------------------------------------------
+The stars of one window are registered at different times (tens of seconds apart at low star
+density), while the scan turns at 0.015°/s (54"/s). Each catalog direction is carried to the
+window's central time t_c with the cluster attitude:
+
+    u'_I,k = C_AI(t_c)ᵀ C_AI(t_k) u_I,k                                                      (1)
+
+so that ``C_VI(t_c) u'_I,k = C_VA C_AI(t_k) u_I,k = u_V,k`` for every k, whatever q_VA is: the
+compensation needs only the *relative* cluster motion, not the alignment. Consequence (used in
+:mod:`.alignment`): QUEST is rotation-equivariant, so ``q_VI(t_c) ⊗ conj(q_AI(t_c))`` equals the
+Wahba solution of the pairs ``(u_V,k, C_AI(t_k) u_I,k)`` of the window, independently of t_c.
+
+Each window's covariance is QUEST's (centroid noise only, V axes). The cluster-attitude error
+enters a window only through the *difference* δa(t_k) − δa(t_c) over the window span, which is
+small compared with the smoother's correlation time (a few s against ~15 s); it is not in the
+per-window covariance (it is in the alignment's, :mod:`.alignment`).
+
+Reliability
+-----------
+* RELIABILITY 14: a window with fewer than 2 usable stars (or a singular geometry) is
+  ``valid = False`` and its id is listed in ``unusable``.
+* RELIABILITY 16: ``chi2 = 2 L`` is compared with the ``1 − alpha`` quantile of χ²(2 n_used − 3);
+  windows above it are listed in ``flagged`` (the attitude is still returned).
+"""
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import chi2 as chi2_dist
+
+from .._checks import as_float64, check_finite
+from ..attitude import (
+    compose,
+    conj,
+    mrp_relative,
+    quat_from_mrp_relative,
+    rotate,
+)
+from ..attitude.error_angles import tilt_and_twist
+from ..attitude.wahba import DEFAULT_CONDITION_WARN, quest_ragged
+from ..errors import InputError
+from ..instruments import ccd_from_pixel, direction_V_from_pixel
+from ..smoothing import savgol_time
+
+__all__ = [
+    "MatchedTransits",
+    "WindowAttitudes",
+    "moving_windows",
+    "smooth_window_attitudes",
+    "transits_from_registrations",
+    "window_errors",
+]
+
+
+@dataclass(frozen=True)
+class MatchedTransits:
+    """Identified telescope transits, sorted by time (ties by ``star_id``), shapes (K, ...).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+        Measured registration times [s].
+    u_V : ndarray, shape (K, 3)
+        Measured unit directions in V (from chip and column at the readout line).
+    u_I : ndarray, shape (K, 3)
+        Apparent catalog directions in I at ``t_s`` (unit).
+    sigma : ndarray, shape (K,)
+        Centroid noise [rad], 1σ per tangential axis (column cross-scan, timing along scan).
+    drift_px, drift_sigma_px : ndarray, shape (K,)
+        Measured column drift over the accumulation [px] and its 1σ [px].
+    x2_m : ndarray, shape (K,)
+        Cross-scan CCD coordinate of the image at the readout line [m] (from chip and column).
+    star_id : ndarray of int, shape (K,)
+        Catalog ids (for the reports).
+    usable : ndarray of bool, shape (K,)
+        False for transits to leave out (rejected upstream); they keep their place in the windows.
+    """
+
+    t_s: np.ndarray
+    u_V: np.ndarray
+    u_I: np.ndarray
+    sigma: np.ndarray
+    drift_px: np.ndarray
+    drift_sigma_px: np.ndarray
+    x2_m: np.ndarray
+    star_id: np.ndarray
+    usable: np.ndarray
+
+    def __post_init__(self):
+        t = as_float64(self.t_s, "t_s")
+        if t.ndim != 1:
+            raise InputError(f"expected t_s of shape (K,), got {t.shape}")
+        K = t.size
+        arrays = {"t_s": t}
+        for name, trailing in (("u_V", (3,)), ("u_I", (3,))):
+            a = as_float64(getattr(self, name), name, trailing)
+            if a.shape != (K, 3):
+                raise InputError(f"expected {name} of shape ({K}, 3), got {a.shape}")
+            check_finite(a, name, t=t)
+            n2 = np.sum(a * a, axis=-1, keepdims=True)
+            if np.any(n2 == 0):
+                raise InputError(f"{name} has a zero vector (row {int(np.flatnonzero(n2 == 0)[0])})")
+            # renormalise only what is not unit to rounding, so that the operation is idempotent
+            arrays[name] = np.where(np.abs(n2 - 1.0) > 8 * np.finfo(float).eps, a / np.sqrt(n2), a)
+        for name in ("sigma", "drift_px", "drift_sigma_px", "x2_m"):
+            a = as_float64(getattr(self, name), name)
+            a = np.broadcast_to(a, (K,)).copy()
+            arrays[name] = a
+        check_finite(t, "t_s", components=0)
+        for name in ("drift_px", "x2_m"):
+            check_finite(arrays[name], name, components=0)
+        for name in ("sigma", "drift_sigma_px"):
+            a = arrays[name]
+            if np.any(np.isnan(a) | (a <= 0)):
+                k = int(np.flatnonzero(np.isnan(a) | (a <= 0))[0])
+                raise InputError(
+                    f"{name}[{k}] = {a[k]!r} (t = {t[k]:.6f} s): every 1σ must be > 0 [rad]/[px]"
+                )
+        sid = np.broadcast_to(np.asarray(self.star_id), (K,)).copy()
+        use = np.broadcast_to(np.asarray(self.usable, dtype=bool), (K,)).copy()
+        use &= np.isfinite(arrays["sigma"])
+        order = np.lexsort((sid, t))  # by time, ties by star id: shuffled input gives identical output
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a[order])
+        object.__setattr__(self, "star_id", sid[order])
+        object.__setattr__(self, "usable", use[order])
+
+    def __len__(self):
+        return int(self.t_s.size)
+
+
+def transits_from_registrations(registrations, geometry_nominal, u_I, *, star_id=None, usable=True):
+    """:class:`MatchedTransits` from TDI registrations and their matched apparent directions.
+
+    Parameters
+    ----------
+    registrations : TDIRegistrations
+        Measured registrations (truth not used).
+    geometry_nominal : TelescopeGeometry
+        The geometry the ground software assumes (``geometry.nominal()``); its noise model gives σ(m)
+        at the measured magnitude.
+    u_I : array_like, shape (K, 3)
+        Apparent catalog direction of each registration at its measured time (same order).
+    """
+    r = registrations
+    g = geometry_nominal
+    u_V = direction_V_from_pixel(g, r.chip, r.column_px)  # readout line, row 0
+    x2 = ccd_from_pixel(g, r.chip, r.column_px)[..., 0]
+    return MatchedTransits(
+        t_s=r.t_s,
+        u_V=u_V,
+        u_I=u_I,
+        sigma=g.noise.sigma_rad(r.magnitude),
+        drift_px=r.drift_px,
+        drift_sigma_px=g.noise.drift_sigma_px(r.magnitude),
+        x2_m=x2,
+        star_id=r.star_index if star_id is None else star_id,
+        usable=usable,
+    )
+
+
+@dataclass(frozen=True)
+class WindowAttitudes:
+    """Moving-window attitudes q_VI(t_c) ([SB] Sec. 5); per-window arrays of shape (W, ...).
+
+    Attributes
+    ----------
+    n : int
+        Requested window size (odd).
+    start, stop, center : ndarray of int
+        Transit index range ``[start, stop)`` and the central transit of each window.
+    t_c : ndarray
+        Tag time [s]: the central star's registration time.
+    q_VI : ndarray, shape (W, 4)
+        Window attitude at t_c (NaN where not valid).
+    q_AI_c : ndarray, shape (W, 4)
+        Smoothed cluster attitude at t_c (for the alignment route of :mod:`.alignment`).
+    cov : ndarray, shape (W, 3, 3)
+        QUEST covariance [rad²] of q_VI, V axes (centroid noise).
+    chi2, dof : ndarray
+        ``2 L`` and ``2 n_used − 3``.
+    n_used : ndarray of int
+    valid : ndarray of bool
+    flagged_mask : ndarray of bool
+        ``chi2`` above the ``1 − alpha`` quantile of χ²(dof).
+    unusable, flagged : tuple of int
+        Window ids (RELIABILITY 14 and 16).
+    """
+
+    n: int
+    start: np.ndarray
+    stop: np.ndarray
+    center: np.ndarray
+    t_c: np.ndarray
+    q_VI: np.ndarray
+    q_AI_c: np.ndarray
+    cov: np.ndarray
+    chi2: np.ndarray
+    dof: np.ndarray
+    n_used: np.ndarray
+    valid: np.ndarray
+    flagged_mask: np.ndarray
+    unusable: tuple
+    flagged: tuple
+
+    def __len__(self):
+        return int(self.start.size)
+
+
+def _window_ranges(t, n, max_gap_s):
+    """Windows of n consecutive transits within runs separated by steps ≤ max_gap_s."""
+    K = t.size
+    breaks = np.zeros(0, dtype=np.int64) if max_gap_s is None else np.flatnonzero(np.diff(t) > max_gap_s) + 1
+    edges = [0, *breaks.tolist(), K]
+    starts, stops = [], []
+    for a, b in itertools.pairwise(edges):
+        if b - a >= n:
+            s = np.arange(a, b - n + 1)
+            starts.append(s)
+            stops.append(s + n)
+        elif b > a:  # a short run: one window of all its stars
+            starts.append(np.array([a]))
+            stops.append(np.array([b]))
+    if not starts:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(starts).astype(np.int64), np.concatenate(stops).astype(np.int64)
+
+
+def moving_windows(
+    transits, q_AI, n=11, *, max_gap_s=30.0, alpha=1e-3, method="quest", condition_warn=DEFAULT_CONDITION_WARN
+):
+    """Moving-window QUEST attitudes of the telescope CCD frame ([SB] Sec. 5).
+
+    Parameters
+    ----------
+    transits : MatchedTransits
+        Sorted identified transits.
+    q_AI : callable
+        ``t (K,) → (K, 4)``: the smoothed cluster attitude (e.g. ``ClusterAttitudeModel.q_AI``).
+    n : int
+        Stars per window (odd, ≥ 3).
+    max_gap_s : float or None
+        Windows never span a step between consecutive transits larger than this [s] (e.g. a closed
+        cover); a run shorter than n stars gives one window of all its stars. None: no splitting.
+    alpha : float
+        False-alarm probability of the per-window χ² test (RELIABILITY 16).
+    method : {"quest", "q-method", "svd"}
+        Wahba solver.
+    condition_warn : float or None
+        GeometryWarning above this twist/tilt σ ratio (RELIABILITY 15; None: silent).
+
+    Returns
+    -------
+    WindowAttitudes
+    """
+    if not isinstance(transits, MatchedTransits):
+        raise InputError(f"transits must be MatchedTransits, got {type(transits).__name__}")
+    if not isinstance(n, (int, np.integer)) or n < 3 or n % 2 == 0:
+        raise InputError(f"the window size n must be an odd integer ≥ 3, got {n!r}")
+    if not (0.0 < alpha < 1.0):
+        raise InputError(f"alpha must be in (0, 1), got {alpha!r}")
+    tr = transits
+    start, stop = _window_ranges(tr.t_s, int(n), max_gap_s)
+    center = (start + stop - 1) // 2
+    t_c = tr.t_s[center]
+    W = start.size
+    w_A = rotate(q_AI(tr.t_s), tr.u_I)  # C_AI(t_k) u_I,k
+    q_AI_c = q_AI(t_c)
+    lengths = stop - start
+    win_of = np.repeat(np.arange(W), lengths)
+    offs = np.concatenate([[0], np.cumsum(lengths)])
+    k_of = start[win_of] + (np.arange(offs[-1]) - offs[win_of])
+    u_I_c = rotate(conj(q_AI_c[win_of]), w_A[k_of])  # Eq. (1): C_AI(t_c)ᵀ C_AI(t_k) u_I,k
+    use_m = tr.usable[k_of]
+    n_usable = np.add.reduceat(use_m.astype(np.int64), offs[:-1]) if W else np.zeros(0, np.int64)
+    solvable = np.flatnonzero(n_usable >= 2)  # RELIABILITY 14: fewer than 2 stars never reach QUEST
+    q = np.full((W, 4), np.nan)
+    cov = np.full((W, 3, 3), np.nan)
+    loss = np.full(W, np.nan)
+    valid = np.zeros(W, dtype=bool)
+    if solvable.size:
+        m = np.isin(win_of, solvable)
+        sub_len = lengths[solvable]
+        sub_offs = np.concatenate([[0], np.cumsum(sub_len)])
+        sig = np.where(use_m[m], tr.sigma[k_of][m], np.inf)
+        res = quest_ragged(
+            tr.u_V[k_of][m],
+            u_I_c[m],
+            sub_offs[:-1],
+            sub_offs[1:],
+            sigma=sig,
+            method=method,
+            condition_warn=condition_warn,
+        )
+        q[solvable], cov[solvable], loss[solvable], valid[solvable] = res.q, res.cov, res.loss, res.valid
+    n_used = n_usable
+    dof = 2 * n_used - 3
+    chi2 = 2.0 * loss
+    with np.errstate(invalid="ignore"):
+        limit = np.where(dof > 0, chi2_dist.ppf(1.0 - alpha, np.maximum(dof, 1)), np.nan)
+        flagged_mask = valid & (dof > 0) & (chi2 > limit)
+    return WindowAttitudes(
+        n=int(n),
+        start=start,
+        stop=stop,
+        center=center,
+        t_c=t_c,
+        q_VI=q,
+        q_AI_c=q_AI_c,
+        cov=cov,
+        chi2=chi2,
+        dof=dof,
+        n_used=n_used,
+        valid=valid,
+        flagged_mask=flagged_mask,
+        unusable=tuple(int(i) for i in np.flatnonzero(~valid)),
+        flagged=tuple(int(i) for i in np.flatnonzero(flagged_mask)),
+    )
+
+
+def smooth_window_attitudes(windows, *, window=11, order=2, max_gap_s=30.0):
+    """Savitzky-Golay filtering of the window attitude sequence ([SB] Sec. 3, 5: the paper's route).
+
+    The valid windows' q_VI are turned into MRPs relative to an inertially fixed reference (the
+    middle window of each segment, ``docs/conventions.md``), smoothed component-wise by the
+    time-aware SG filter over the tag times t_c, and turned back. Segments are split at steps of
+    t_c larger than ``max_gap_s``; a segment with fewer valid windows than ``window`` is left
+    unfiltered (counted in the second return value).
+
+    Returns
+    -------
+    q_VI_smooth : ndarray, shape (W, 4)
+        NaN for invalid windows.
+    n_unfiltered : int
+        Valid windows left unfiltered (segments too short).
+
+    Notes
+    -----
+    Overlapping windows share n − 1 of their n stars, so consecutive window errors are strongly
+    correlated and the SG filter gains far less than sqrt(window).
+    """
+    q_out = np.full(windows.q_VI.shape, np.nan)
+    idx = np.flatnonzero(windows.valid)
+    if idx.size == 0:
+        return q_out, 0
+    t = windows.t_c[idx]
+    if np.any(np.diff(t) <= 0):
+        raise InputError("window tag times must be strictly increasing to be filtered (duplicate t_c)")
+    gaps = np.flatnonzero(np.diff(t) > max_gap_s) + 1 if max_gap_s is not None else np.zeros(0, int)
+    edges = [0, *gaps.tolist(), idx.size]
+    n_unf = 0
+    for a, b in itertools.pairwise(edges):
+        sel = idx[a:b]
+        q = windows.q_VI[sel]
+        if b - a < max(window, order + 2):
+            q_out[sel] = q
+            n_unf += b - a
+            continue
+        q_ref = q[(b - a) // 2]
+        sigma = mrp_relative(q, q_ref)  # [SB] Eq. (3), relative to a fixed reference
+        sigma_s = savgol_time(t[a:b], sigma, window, order)  # [SB] Sec. 3
+        q_out[sel] = quat_from_mrp_relative(sigma_s, q_ref)
+    return q_out, int(n_unf)
+
+
+def window_errors(windows, q_VI_true, q_VI=None):
+    """δφe (tilt of v1) and δφx (turn about v1) [rad] of every window against the truth ([SB] Fig. 3).
+
+    Parameters
+    ----------
+    windows : WindowAttitudes
+    q_VI_true : callable
+        ``t (W,) → (W, 4)``: the true attitude of V relative to I.
+    q_VI : ndarray, shape (W, 4), optional
+        Attitudes to assess (default the raw window attitudes; pass the SG-filtered ones).
+
+    Returns
+    -------
+    TiltTwist
+        ``tilt`` (δφe ≥ 0), ``twist`` (δφx, signed), NaN for invalid windows.
+    """
+    q = windows.q_VI if q_VI is None else np.asarray(q_VI, dtype=np.float64)
+    ok = np.all(np.isfinite(q), axis=-1)
+    qt = np.asarray(q_VI_true(windows.t_c), dtype=np.float64)
+    q_err = compose(np.where(ok[:, None], q, qt), conj(qt))
+    tt = tilt_and_twist(q_err)
+    nan = np.where(ok, 1.0, np.nan)
+    return type(tt)(tilt=tt.tilt * nan, twist=tt.twist * nan, tilt_vector=tt.tilt_vector * nan[:, None])

@@ -1,0 +1,242 @@
+"""Text-level rules shared by the validating readers (RELIABILITY 23): bytes to lines, ``#`` header
+blocks, column lines and the records of a telemetry CSV, each defect one :class:`ParseError`.
+
+Rules
+-----
+* A file is UTF-8; a byte-order mark at its start is stripped; lines end with ``\\n`` or ``\\r\\n``.
+  An empty file, a file over :data:`MAX_FILE_BYTES`, a line over :data:`MAX_LINE` characters, a NUL
+  or a lone CR, and a last line without its line end (a truncated file) are errors.
+* Header lines are ``# key: value``; ``##`` lines are free comments. Keys are known per format
+  (an unknown key is an error, with the known ones), given once (a repeat names the first line),
+  and the mandatory ones must all precede the column line.
+* The column line must be exactly the format's names in the format's order.
+* Every record has exactly the format's number of comma-separated fields, no blank lines. Numbers are
+  plain decimal literals (no ``nan``, ``inf``, ``_``, hex or spaces); integers are at most 9 digits.
+  The grammar is unambiguous so that matching is linear in the line length (no hang on hostile input).
+"""
+
+import pathlib
+import re
+
+import numpy as np
+
+from ..errors import ParseError
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_LINE",
+    "Header",
+    "check_columns",
+    "parse_header",
+    "parse_records",
+    "read_text_lines",
+]
+
+MAX_FILE_BYTES = 1 << 30
+"""Largest file a reader accepts [bytes] (bounded memory: ~30 M tracker records)."""
+MAX_LINE = 10_000
+"""Longest accepted line [characters]."""
+
+NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+INT = r"\d{1,9}"
+_NUM_RX = re.compile(NUM)
+_INT_RX = re.compile(INT)
+_NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+
+
+def read_text_lines(path):
+    """The text lines of ``path`` (line ends removed); a ParseError for any rule of the module docstring."""
+    path = pathlib.Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ParseError(f"file is larger than {MAX_FILE_BYTES} bytes", path=path)
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    if not data.strip():
+        raise ParseError("empty file (expected a '#' header block, a column line and records)", path=path)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
+    lines = text.split("\n")
+    if lines[-1] != "":
+        raise ParseError(
+            "the last line has no line end: truncated file? (complete the record and end it with a newline)",
+            path=path,
+            line=len(lines),
+            text=lines[-1],
+        )
+    lines.pop()
+    for k, ln in enumerate(lines):
+        if ln.endswith("\r"):
+            ln = ln[:-1]
+            lines[k] = ln
+        if len(ln) > MAX_LINE:
+            raise ParseError(f"line longer than {MAX_LINE} characters", path=path, line=k + 1, text=ln[:80])
+        if "\x00" in ln or "\r" in ln:
+            raise ParseError("control character (NUL or lone CR) in line", path=path, line=k + 1, text=ln)
+    return lines
+
+
+class Header:
+    """The ``# key: value`` block of a file: ``values[key]``, ``lines[key]`` (1-based) and the column line."""
+
+    def __init__(self, path, values, lines, column_line):
+        self.path = path
+        self.values = values
+        self.lines = lines
+        self.column_line = column_line
+
+    def error(self, key, problem):
+        """A ParseError located at the header line of ``key`` (or the column line when it is absent)."""
+        line = self.lines.get(key, self.column_line)
+        value = self.values.get(key)
+        return ParseError(problem, path=self.path, line=line, field=key, text=value)
+
+    def require(self, key, allowed):
+        """The value of ``key``, which must be one of ``allowed``."""
+        value = self.values[key]
+        if value not in allowed:
+            shown = " | ".join(repr(a) for a in allowed)
+            raise self.error(key, f"expected {shown}, got {value!r}")
+        return value
+
+
+def parse_header(path, lines, known, required):
+    """Parse the header block of ``lines``: a :class:`Header`, the column line being ``lines[k]``.
+
+    Parameters
+    ----------
+    known : sequence of str
+        Keys the format defines (any other key is an error).
+    required : sequence of str
+        Keys that must be present.
+    """
+    values, where = {}, {}
+    for k, ln in enumerate(lines):
+        s = ln.strip()
+        if s.startswith("##"):
+            continue
+        if not s.startswith("#"):
+            if not s:
+                raise ParseError("blank line in the header block", path=path, line=k + 1)
+            header = Header(path, values, where, k + 1)
+            for key in required:
+                if key not in values:
+                    raise ParseError(
+                        f"missing mandatory header line '# {key}: ...' before the column line",
+                        path=path,
+                        line=k + 1,
+                        field=key,
+                    )
+            return header, k
+        key, sep, value = s[1:].partition(":")
+        key, value = key.strip(), value.strip()
+        if not sep or not key:
+            raise ParseError(
+                "expected '# key: value' (free comments start with '##')", path=path, line=k + 1, text=ln
+            )
+        if key not in known:
+            raise ParseError(
+                f"unknown header key (known: {', '.join(known)})", path=path, line=k + 1, field=key, text=ln
+            )
+        if key in values:
+            raise ParseError(
+                f"header key repeated (first at line {where[key]})", path=path, line=k + 1, field=key, text=ln
+            )
+        values[key], where[key] = value, k + 1
+    raise ParseError("no column line after the '#' header block", path=path, line=len(lines))
+
+
+def check_columns(path, line_no, text, expected):
+    """The column line ``text`` (line ``line_no``) must be exactly ``expected``, in order."""
+    got = text.split(",")
+    if len(got) != len(expected):
+        raise ParseError(
+            f"expected {len(expected)} columns {','.join(expected)}, got {len(got)}",
+            path=path,
+            line=line_no,
+            text=text,
+        )
+    for j, (g, e) in enumerate(zip(got, expected, strict=True), start=1):
+        if g != e:
+            raise ParseError(
+                f"expected column {j} named {e!r} (names carry units; order is fixed), got {g!r}",
+                path=path,
+                line=line_no,
+                field=f"column {j}",
+                text=text,
+            )
+
+
+def _diagnose(path, line_no, text, names, kinds):
+    """Raise the ParseError that says why record ``text`` does not match its grammar."""
+    if not text.strip():
+        raise ParseError("blank line among the records", path=path, line=line_no)
+    if text.lstrip().startswith("#"):
+        raise ParseError("header line after the column line", path=path, line=line_no, text=text)
+    cells = text.split(",")
+    if len(cells) != len(names):
+        raise ParseError(
+            f"expected {len(names)} comma-separated fields {','.join(names)}, got {len(cells)}",
+            path=path,
+            line=line_no,
+            text=text,
+        )
+    for cell, name, kind in zip(cells, names, kinds, strict=True):
+        rx = _INT_RX if kind == "i" else _NUM_RX
+        if rx.fullmatch(cell):
+            continue
+        if kind == "f" and _NONFINITE.fullmatch(cell.strip()):
+            raise ParseError(
+                f"non-finite value {cell!r} (NaN/Inf)", path=path, line=line_no, field=name, text=text
+            )
+        if kind == "i" and cell.isdigit():
+            raise ParseError(
+                f"integer {cell!r} out of range (at most 9 digits)",
+                path=path,
+                line=line_no,
+                field=name,
+                text=text,
+            )
+        want = "a non-negative integer" if kind == "i" else "a decimal number"
+        raise ParseError(f"expected {want}, got {cell!r}", path=path, line=line_no, field=name, text=text)
+    raise ParseError("malformed record", path=path, line=line_no, text=text)  # pragma: no cover
+
+
+def parse_records(path, lines, start, names, kinds):
+    """The records ``lines[start:]`` as arrays.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Column names.
+    kinds : str
+        One letter a column: ``f`` float64, ``i`` non-negative int64.
+
+    Returns
+    -------
+    floats : ndarray, shape (n, number of f columns), float64 (may hold ±inf from huge literals)
+    ints : ndarray, shape (n, number of i columns), int64
+    line_no : ndarray of int64, shape (n,)
+        The 1-based line of each record.
+    """
+    parts = [f"({INT})" if k == "i" else f"({NUM})" for k in kinds]
+    rx = re.compile(",".join(parts))
+    body = lines[start:]
+    for j, ln in enumerate(body):
+        if rx.fullmatch(ln) is None:
+            _diagnose(path, start + j + 1, ln, names, kinds)
+    cells = np.array([ln.split(",") for ln in body], dtype=str).reshape(len(body), len(names))
+    fcols = [j for j, k in enumerate(kinds) if k == "f"]
+    icols = [j for j, k in enumerate(kinds) if k == "i"]
+    with np.errstate(over="ignore", invalid="ignore"):
+        floats = cells[:, fcols].astype(np.float64)
+    ints = cells[:, icols].astype(np.int64)
+    line_no = np.arange(start + 1, start + 1 + len(body), dtype=np.int64)
+    return floats, ints, line_no

@@ -1,0 +1,188 @@
+"""Read a whole run directory: stage 1 of calibrate, "load and account" (DESIGN §2, issue 5).
+
+:func:`read_run` reads ``instrument.toml``, ``star_trackers.csv``, ``telescope_stars.csv``, the
+orbit (``orbit.csv``, else ``orbit.oem``) and ``catalog.csv`` with their validating readers, checks
+the files against each other (RELIABILITY 24) and returns a frozen :class:`RunData` with the
+accounting of every stream (``n_in = n_used + Σ rejected[reason]``). It never opens ``truth.json``.
+
+Cross-file checks (each a :class:`~boresight.errors.ParseError` naming the later file, its line and
+field): the two telemetry files have the epoch and time scale of ``instrument.toml``; the orbit's
+epoch is the same instant (any scale: ``t_s`` are elapsed SI seconds in every file); the tracker
+heads are the instrument's (indices and names); the telescope header's ``chip_columns`` and
+``tdi_stages`` are the instrument's; the telescope's ``mag_band`` is the catalog's.
+
+``calibrate`` reads with ``sort=True, dedupe=True``: records in canonical order whatever the order of
+the file's lines (bit-identical arrays for shuffled files) and identical repeats dropped, both counted.
+The defaults refuse both (RELIABILITY 8).
+"""
+
+import pathlib
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from ..errors import ParseError
+from ..frames.oem import read_oem
+from ..frames.orbit_csv import read_orbit_csv
+from ..sky import load_csv
+from .instrument_reader import InstrumentDescription, read_instrument
+from .telemetry_reader import (
+    StarTrackerData,
+    StreamAccounting,
+    TelescopeData,
+    read_star_trackers,
+    read_telescope_stars,
+)
+
+__all__ = ["RUN_INPUTS", "RunData", "read_run"]
+
+RUN_INPUTS = (
+    "instrument.toml",
+    "star_trackers.csv",
+    "telescope_stars.csv",
+    "orbit.csv|orbit.oem",
+    "catalog.csv",
+)
+"""The files calibrate reads from a run directory."""
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A validated run directory.
+
+    Attributes
+    ----------
+    run_dir : str
+    instrument : InstrumentDescription
+    star_trackers : StarTrackerData
+        Per head: t_s, q_TI (sign-continuous), valid, flags, outlier, use, excluded intervals.
+    telescope : TelescopeData
+        TDI registrations: t_s, chip, column_px, drift_px, mag.
+    orbit : boresight.frames.ephemeris_table.EphemerisTable
+    orbit_path : str
+    catalog : boresight.sky.catalog.Catalog
+    catalog_path : str
+    accounting : Mapping[str, StreamAccounting]
+        ``star_trackers`` (all heads), ``star_trackers[p]`` per head, ``telescope_stars``, ``orbit``,
+        ``catalog``.
+    """
+
+    run_dir: str
+    instrument: InstrumentDescription
+    star_trackers: StarTrackerData
+    telescope: TelescopeData
+    orbit: object
+    orbit_path: str
+    catalog: object
+    catalog_path: str
+    accounting: MappingProxyType
+
+    @property
+    def epoch(self):
+        """The run's epoch (that of ``instrument.toml`` and both telemetry files)."""
+        return self.instrument.epoch
+
+    def accounting_dict(self):
+        """JSON-ready accounting of every stream (for the report)."""
+        return {k: v.as_dict() for k, v in self.accounting.items()}
+
+
+def _need(path):
+    if not path.is_file():
+        raise ParseError("missing file of the run directory", path=path)
+    return path
+
+
+def _same_epoch(data, inst, what):
+    if data.epoch != inst.epoch:
+        raise ParseError(
+            f"{what} epoch {data.epoch.iso(9)} {data.epoch.scale} differs from {inst.path}'s "
+            f"{inst.epoch.iso(9)} {inst.epoch.scale}",
+            path=data.path,
+            line=data.header_lines.get("epoch"),
+            field="epoch",
+            text=data.header.get("epoch"),
+        )
+
+
+def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=None):
+    """Read, validate and account a run directory (module docstring).
+
+    Parameters
+    ----------
+    run_dir : path-like
+    sort, dedupe, outlier_sigma, max_gap_s
+        Passed to :func:`~boresight.io.telemetry_reader.read_star_trackers` (``sort`` and ``dedupe``
+        also to :func:`~boresight.io.telemetry_reader.read_telescope_stars`).
+
+    Returns
+    -------
+    RunData
+
+    Raises
+    ------
+    ParseError
+        A missing, malformed or inconsistent file, naming file, line and field.
+    """
+    run = pathlib.Path(run_dir)
+    if not run.is_dir():
+        raise ParseError("not a run directory", path=run)
+    inst = read_instrument(_need(run / "instrument.toml"))
+    st = read_star_trackers(
+        _need(run / "star_trackers.csv"),
+        sort=sort,
+        dedupe=dedupe,
+        instrument=inst,
+        outlier_sigma=outlier_sigma,
+        max_gap_s=max_gap_s,
+    )
+    _same_epoch(st, inst, "star-tracker")
+    tel = read_telescope_stars(
+        _need(run / "telescope_stars.csv"),
+        sort=sort,
+        dedupe=dedupe,
+        chip_columns=inst.telescope.chip_columns,
+        tdi_stages=inst.telescope.tdi_stages,
+    )
+    _same_epoch(tel, inst, "telescope")
+    orbit_path = run / "orbit.csv"
+    if orbit_path.is_file():
+        orbit = read_orbit_csv(orbit_path)
+    elif (run / "orbit.oem").is_file():
+        orbit_path = run / "orbit.oem"
+        orbit = read_oem(orbit_path)
+    else:
+        raise ParseError("missing orbit file: expected orbit.csv or orbit.oem", path=run / "orbit.csv")
+    if abs(inst.epoch.seconds_until(orbit.epoch)) > 1e-6:
+        raise ParseError(
+            f"orbit epoch {orbit.epoch.iso(9)} {orbit.epoch.scale} is not the run's epoch "
+            f"{inst.epoch.iso(9)} {inst.epoch.scale}: its t_s would be read against another origin",
+            path=orbit_path,
+            field="epoch",
+        )
+    cat_path = _need(run / "catalog.csv")
+    catalog = load_csv(cat_path)
+    if catalog.mag_band and catalog.mag_band != tel.mag_band:
+        raise ParseError(
+            f"catalog magnitude band {catalog.mag_band!r} differs from the telescope's {tel.mag_band!r} "
+            f"({tel.path})",
+            path=cat_path,
+            field="mag_band",
+        )
+    acc = {"star_trackers": st.accounting}
+    acc.update({h.accounting.stream: h.accounting for h in st.heads})
+    acc["telescope_stars"] = tel.accounting
+    n_orb = int(orbit.t_s.size)
+    acc["orbit"] = StreamAccounting("orbit", n_orb, n_orb, {}, {})
+    n_cat = len(catalog.ids)
+    acc["catalog"] = StreamAccounting("catalog", n_cat, n_cat, {}, {})
+    return RunData(
+        run_dir=str(run),
+        instrument=inst,
+        star_trackers=st,
+        telescope=tel,
+        orbit=orbit,
+        orbit_path=str(orbit_path),
+        catalog=catalog,
+        catalog_path=str(cat_path),
+        accounting=MappingProxyType(acc),
+    )
