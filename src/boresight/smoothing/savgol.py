@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.signal import savgol_filter
 
 from .._checks import as_float64, check_finite
 from ..errors import InputError
@@ -130,6 +129,8 @@ def savgol_uniform(y, window, order, *, deriv=0, delta=1.0):
     delta = float(delta)
     if not (np.isfinite(delta) and delta > 0.0):
         raise InputError(f"delta must be a positive sample spacing, got delta = {delta!r}")
+    from scipy.signal import savgol_filter  # on first use: scipy.signal takes ~0.5 s to import
+
     return savgol_filter(y, int(window), int(order), deriv=int(deriv), delta=delta, axis=0, mode="interp")
 
 

@@ -14,7 +14,6 @@ telemetry needs (RELIABILITY 8-9):
 """
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .._checks import as_float64, check_finite
 from ..errors import InputError
@@ -76,7 +75,7 @@ class VectorSpline:
                     " sample (and count it) or raise max_gap"
                 )
             try:
-                splines.append(CubicSpline(t[sl], y[sl], axis=0, bc_type=bc_type, extrapolate=True))
+                splines.append(_cubic_spline()(t[sl], y[sl], axis=0, bc_type=bc_type, extrapolate=True))
             except ValueError as exc:
                 raise InputError(
                     f"cannot build the spline of segment {i} with bc_type={bc_type!r}: {exc}"
@@ -155,3 +154,9 @@ class VectorSpline:
             f" range=[{self._starts[0]:.6f}, {self._ends[-1]:.6f}] s,"
             f" components={k[0] if k else 1}, extrapolate_s={self._extrapolate_s:g})"
         )
+
+
+def _cubic_spline():
+    from scipy.interpolate import CubicSpline  # on first use: scipy.interpolate is slow to import
+
+    return CubicSpline
