@@ -3,6 +3,7 @@
 No I/O, no time scales, no plotting. Conventions: ``docs/conventions.md``.
 """
 
+from .error_angles import TiltTwist, TiltTwistSigma, tilt_and_twist, tilt_twist_sigma
 from .kinematics import mrp_rate, omega_from_mrp_rate, omega_from_quat_rate, quat_rate
 from .mrp import mrp_from_quat, mrp_relative, mrp_shadow, quat_from_mrp, quat_from_mrp_relative
 from .quaternion import (
@@ -21,8 +22,12 @@ from .quaternion import (
     rotate,
     rotvec_from_quat,
 )
+from .wahba import WahbaResult, q_method, quest, quest_ragged, svd_wahba
 
 __all__ = [
+    "TiltTwist",
+    "TiltTwistSigma",
+    "WahbaResult",
     "canonical",
     "compose",
     "conj",
@@ -36,6 +41,7 @@ __all__ = [
     "normalize",
     "omega_from_mrp_rate",
     "omega_from_quat_rate",
+    "q_method",
     "quat_angle",
     "quat_from_dcm",
     "quat_from_mrp",
@@ -43,7 +49,12 @@ __all__ = [
     "quat_from_rotvec",
     "quat_mul",
     "quat_rate",
+    "quest",
+    "quest_ragged",
     "relative_angle",
     "rotate",
     "rotvec_from_quat",
+    "svd_wahba",
+    "tilt_and_twist",
+    "tilt_twist_sigma",
 ]
