@@ -29,6 +29,7 @@ __all__ = [
     "check_columns",
     "parse_header",
     "parse_records",
+    "read_file_bytes",
     "read_text_lines",
 ]
 
@@ -44,16 +45,22 @@ _INT_RX = re.compile(INT)
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 
 
-def read_text_lines(path):
-    """The text lines of ``path`` (line ends removed); a ParseError for any rule of the module docstring."""
+def read_file_bytes(path):
+    """The bytes of ``path``; a ParseError if it cannot be read or is larger than :data:`MAX_FILE_BYTES`."""
     path = pathlib.Path(path)
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise ParseError(f"file is larger than {MAX_FILE_BYTES} bytes", path=path)
-        data = path.read_bytes()
+        return path.read_bytes()
     except OSError as exc:
         raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
+
+
+def read_text_lines(path):
+    """The text lines of ``path`` (line ends removed); a ParseError for any rule of the module docstring."""
+    path = pathlib.Path(path)
+    data = read_file_bytes(path)
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
     if not data.strip():

@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 from ..errors import InputError, ParseError
 from ..frames._parsing import quiet
 from ..frames.time import Epoch
-from ._lexing import MAX_FILE_BYTES
+from ._lexing import read_file_bytes
 
 __all__ = [
     "INSTRUMENT_FORMAT",
@@ -348,13 +348,7 @@ def _build(ctx, cls, data, prefix):
 
 
 def _load_toml(path):
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ParseError(f"file is larger than {MAX_FILE_BYTES} bytes", path=path)
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
+    raw = read_file_bytes(path)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

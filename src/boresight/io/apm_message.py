@@ -1,0 +1,342 @@
+"""The CCSDS APM data model and writer (CCSDS 504.0-B-2, [CCSDS-ADM]; layout: :mod:`boresight.io.apm`).
+
+:class:`AttitudeParameterMessage` holds quaternion logical blocks (:class:`ApmQuaternion`), all at
+one ``EPOCH``; :func:`apm_text` is its KVN text and :func:`write_apm` writes it atomically. The
+strict reader is :mod:`boresight.io.apm_reader`.
+
+Quaternion convention (504.0-B-2 annex F2): the quaternion "from frame A to frame B" has the
+matrix ``M_BA`` with ``X_B = M_BA X_A``; it is exactly our passive scalar-first ``q_BA``
+(``docs/conventions.md``). So ``q_XY`` is written with ``REF_FRAME_A`` = Y, ``REF_FRAME_B`` = X,
+``QC = q0`` and ``Q1..Q3 = q1..q3``. Components are written with ``repr`` (shortest exact float64
+text), so ours → ours is bit-exact.
+
+Frame names. The APM takes frame names from the SANA registries (504.0-B-2 annex B3); our frames
+use these names (custom names, to be agreed in the ICD, 504.0-B-2 annex I, except ``GCRF`` and the
+registry patterns ``SC_BODY_n`` / ``STARTRACKER_n``):
+
+====  =========================  ==============================================================
+code  APM frame name             meaning
+====  =========================  ==============================================================
+I     ``GCRF``                   inertial, GCRS axes
+B     ``SC_BODY_1``              spacecraft body
+S     ``TELESCOPE_S``            telescope optical frame, s1 = line of sight
+V     ``TELESCOPE_CCD_V``        CCD frame, v1 = −s1
+A     ``STARTRACKER_CLUSTER_A``  virtual star-tracker-cluster frame
+Tn    ``STARTRACKER_n``          star-tracker head n (n = head index + 1: T1 is head 0)
+====  =========================  ==============================================================
+
+Covariance. ADM v2 has covariance only in the ACM (504.0-B-2 sec. 5), not in the APM, and no
+keyword of the APM carries an accuracy (annex E, DC-5). We therefore write the 3x3 covariance in
+``COMMENT`` lines of the block, in a fixed form that our reader parses back exactly::
+
+    COMMENT boresight: rotation = q_VA
+    COMMENT boresight: covariance_rad2_row1 = 1.2e-13 -3.1e-16 2.0e-16
+    COMMENT boresight: covariance_rad2_row2 = ...
+    COMMENT boresight: covariance_rad2_row3 = ...
+    COMMENT boresight: sigma_arcsec = 0.071 0.065 1.93
+
+The covariance is that of the small error rotation ``δθ = rotvec(compose(q_true, conj(q_est)))``
+[rad²], components in ``REF_FRAME_B`` axes (the estimated frame X of q_XY, ``docs/conventions.md``).
+``sigma_arcsec`` (its diagonal's square roots) is informative; the reader checks that it agrees.
+Other tools see these lines as plain comments. Comments that do not start with ``boresight:``
+are kept as free text.
+"""
+
+import calendar
+import dataclasses
+import math
+import re
+
+import numpy as np
+
+from .._atomic import write_text_atomic
+from ..constants import ARCSEC
+from ..errors import InputError
+
+__all__ = [
+    "APM_FRAME_NAMES",
+    "APM_VERSION",
+    "TIME_SYSTEMS",
+    "ApmQuaternion",
+    "AttitudeParameterMessage",
+    "apm_frame_code",
+    "apm_frame_name",
+    "apm_text",
+    "write_apm",
+]
+
+APM_VERSION = "2.0"
+APM_FRAME_NAMES = {
+    "I": "GCRF",
+    "B": "SC_BODY_1",
+    "S": "TELESCOPE_S",
+    "V": "TELESCOPE_CCD_V",
+    "A": "STARTRACKER_CLUSTER_A",
+}
+"""APM frame names of our fixed frames; heads are ``Tn`` ↔ ``STARTRACKER_n`` (n ≥ 1)."""
+TIME_SYSTEMS = ("UTC", "TAI", "TT", "TDB", "UT1")
+_HEAD = re.compile(r"^T([1-9]\d{0,3})$")
+_HEAD_NAME = re.compile(r"^STARTRACKER_([1-9]\d{0,3})$")
+_EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2})(\.\d{1,12})?Z?$")
+_TEXT = re.compile(r"^[\x20-\x7e]*$")
+_STRUCT = "boresight:"
+_NORM_MAX = 1e-3
+_MAX_COV_RAD2 = 1.0e2
+
+
+def apm_frame_name(code):
+    """APM frame name of a frame code (``"V"`` → ``"TELESCOPE_CCD_V"``, ``"T2"`` → ``"STARTRACKER_2"``)."""
+    if code in APM_FRAME_NAMES:
+        return APM_FRAME_NAMES[code]
+    m = _HEAD.match(str(code))
+    if m is None:
+        raise InputError(
+            f"unknown frame code {code!r}; expected one of {sorted(APM_FRAME_NAMES)} or T1, T2, ... "
+            "(head index + 1)"
+        )
+    return f"STARTRACKER_{m[1]}"
+
+
+def apm_frame_code(name):
+    """Frame code of an APM frame name (inverse of :func:`apm_frame_name`); None if unknown."""
+    for code, value in APM_FRAME_NAMES.items():
+        if name == value:
+            return code
+    m = _HEAD_NAME.match(name)
+    return None if m is None else f"T{m[1]}"
+
+
+@dataclasses.dataclass(frozen=True)
+class ApmQuaternion:
+    """One fixed rotation ``q_XY`` (a quaternion logical block).
+
+    Attributes
+    ----------
+    frame : str
+        Code of X, the frame whose attitude is given (``REF_FRAME_B``): ``V``, ``S``, ``A``, ``Tn`` ...
+    relative_to : str
+        Code of Y (``REF_FRAME_A``).
+    q : tuple of 4 float
+        ``q_XY`` scalar first, passive (``v_X = C(q) v_Y``), unit norm.
+    cov_rad2 : tuple of 3 tuples of 3 float, or None
+        Covariance [rad²] of ``δθ = rotvec(compose(q_true, conj(q_est)))``, X axes; symmetric PSD.
+    comments : tuple of str
+        Free-text block comments (without the ``COMMENT`` keyword).
+    """
+
+    frame: str
+    relative_to: str
+    q: tuple
+    cov_rad2: tuple | None = None
+    comments: tuple = ()
+
+    def __post_init__(self):
+        apm_frame_name(self.frame)
+        apm_frame_name(self.relative_to)
+        if self.frame == self.relative_to:
+            raise InputError(f"ApmQuaternion: frame and relative_to are both {self.frame!r}")
+        q = np.asarray(self.q, dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)):
+            raise InputError(f"ApmQuaternion q_{self.name}: expected 4 finite components, got {self.q!r}")
+        if abs(float(np.linalg.norm(q)) - 1.0) > _NORM_MAX:
+            raise InputError(f"ApmQuaternion q_{self.name}: norm {np.linalg.norm(q)!r} is not 1")
+        object.__setattr__(self, "q", tuple(float(x) for x in q))
+        if self.cov_rad2 is not None:
+            P = np.asarray(self.cov_rad2, dtype=float)
+            problem = _cov_problem(P)
+            if problem:
+                raise InputError(f"ApmQuaternion q_{self.name}: covariance {problem}")
+            P = 0.5 * (P + P.T)
+            object.__setattr__(self, "cov_rad2", tuple(tuple(float(x) for x in row) for row in P))
+        comments = tuple(str(c) for c in self.comments)
+        for c in comments:
+            if not _TEXT.match(c) or c != c.strip() or c.startswith(_STRUCT):
+                raise InputError(
+                    f"ApmQuaternion q_{self.name}: comment {c!r} must be printable ASCII on one line, "
+                    f"without leading or trailing blanks, and must not start with {_STRUCT!r} (reserved)"
+                )
+        object.__setattr__(self, "comments", comments)
+
+    @property
+    def name(self):
+        """``"VA"`` for q_VA."""
+        return f"{self.frame}{self.relative_to}"
+
+    @property
+    def sigma_arcsec(self):
+        """1σ per axis [arcsec] (X axes), or None."""
+        if self.cov_rad2 is None:
+            return None
+        return tuple(math.sqrt(max(self.cov_rad2[i][i], 0.0)) / ARCSEC for i in range(3))
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeParameterMessage:
+    """An APM with quaternion blocks only, all at ``epoch``.
+
+    Attributes
+    ----------
+    epoch : str
+        ``EPOCH`` of the rotations, ``YYYY-MM-DDThh:mm:ss[.f]`` or ``YYYY-DDDThh:mm:ss[.f]``
+        in ``time_system`` (no ``Z`` written).
+    time_system : str
+        One of UTC, TAI, TT, TDB, UT1.
+    creation_date : str
+        ``CREATION_DATE`` (UTC), same syntax; passed in so that outputs are reproducible.
+    rotations : tuple of ApmQuaternion
+        At least one.
+    originator, object_name, object_id : str
+        Header / metadata values (``UNKNOWN`` is the standard's placeholder).
+    message_id, center_name : str or None
+        Optional keywords.
+    comments : tuple of str
+        Header comments. The reader returns the comments of the header, metadata and data
+        sections here, in file order (the writer puts them all in the header).
+    """
+
+    epoch: str
+    time_system: str
+    creation_date: str
+    rotations: tuple
+    originator: str = "boresight"
+    object_name: str = "UNKNOWN"
+    object_id: str = "UNKNOWN"
+    message_id: str | None = None
+    center_name: str | None = None
+    comments: tuple = ()
+
+    def __post_init__(self):
+        for key in ("epoch", "creation_date"):
+            value = getattr(self, key)
+            if not isinstance(value, str) or _epoch_problem(value):
+                raise InputError(
+                    f"AttitudeParameterMessage.{key}: expected 'YYYY-MM-DDThh:mm:ss[.f]', got {value!r}"
+                    + (f" ({_epoch_problem(value)})" if isinstance(value, str) else "")
+                )
+        if self.time_system not in TIME_SYSTEMS:
+            raise InputError(
+                f"AttitudeParameterMessage.time_system: expected one of {TIME_SYSTEMS}, "
+                f"got {self.time_system!r}"
+            )
+        rotations = tuple(self.rotations)
+        if not rotations or not all(isinstance(r, ApmQuaternion) for r in rotations):
+            raise InputError("AttitudeParameterMessage.rotations: expected one or more ApmQuaternion")
+        object.__setattr__(self, "rotations", rotations)
+        for key in ("originator", "object_name", "object_id", "message_id", "center_name"):
+            value = getattr(self, key)
+            if value is None and key in ("message_id", "center_name"):
+                continue
+            if (
+                not isinstance(value, str)
+                or not value.strip()
+                or not _TEXT.match(value)
+                or value != value.strip()
+            ):
+                raise InputError(
+                    f"AttitudeParameterMessage.{key}: expected non-empty ASCII text, got {value!r}"
+                )
+        comments = tuple(str(c) for c in self.comments)
+        for c in comments:
+            if not _TEXT.match(c) or c != c.strip():
+                raise InputError(
+                    f"AttitudeParameterMessage: comment {c!r} must be printable ASCII without leading or "
+                    "trailing blanks"
+                )
+        object.__setattr__(self, "comments", comments)
+
+    def rotation(self, frame, relative_to):
+        """The block of ``q_{frame}{relative_to}``; KeyError if absent."""
+        for r in self.rotations:
+            if r.frame == frame and r.relative_to == relative_to:
+                return r
+        raise KeyError(f"no rotation q_{frame}{relative_to} in this APM")
+
+
+def _cov_problem(P):
+    """Why P is not a usable covariance (None if it is)."""
+    if P.shape != (3, 3):
+        return f"must be 3x3, got shape {P.shape}"
+    if not np.all(np.isfinite(P)):
+        return "has non-finite entries"
+    if np.max(np.abs(P)) > _MAX_COV_RAD2:
+        return f"entries above {_MAX_COV_RAD2} rad² (units bug?)"
+    scale = max(float(np.max(np.abs(np.diag(P)))), 1e-300)
+    if np.max(np.abs(P - P.T)) > 1e-9 * scale:
+        return "is not symmetric"
+    if float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) < -1e-12 * scale:
+        return "is not positive semi-definite"
+    return None
+
+
+def _epoch_problem(text):
+    """Why ``text`` is not an APM epoch (None if it is)."""
+    m = _EPOCH.match(text)
+    if m is None:
+        return "expected YYYY-MM-DDThh:mm:ss[.f] or YYYY-DDDThh:mm:ss[.f]"
+    y = int(m[1])
+    if m[4] is not None:
+        days = 366 if calendar.isleap(y) else 365
+        if not 1 <= int(m[4]) <= days:
+            return f"day of year {m[4]} out of range"
+    else:
+        mo, d = int(m[2]), int(m[3])
+        if not 1 <= mo <= 12 or not 1 <= d <= calendar.monthrange(y, mo)[1]:
+            return "invalid calendar date"
+    if int(m[5]) > 23 or int(m[6]) > 59 or int(m[7]) > 60:
+        return "hour, minute or second out of range"
+    return None
+
+
+def _num(x):
+    return repr(float(x))
+
+
+def write_apm(path, message):
+    """Write an :class:`AttitudeParameterMessage` as a CCSDS APM 2.0 (KVN), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (parent directories are created).
+    message : AttitudeParameterMessage
+        The rotations, epoch and header values; nothing is read from the clock.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written. The same message always gives the same bytes.
+    """
+    if not isinstance(message, AttitudeParameterMessage):
+        raise InputError(f"write_apm: expected an AttitudeParameterMessage, got {type(message).__name__}")
+    return write_text_atomic(path, apm_text(message))
+
+
+def apm_text(message):
+    """The KVN text that :func:`write_apm` writes."""
+    out = [f"CCSDS_APM_VERS = {APM_VERSION}"]
+    out += [f"COMMENT {c}".rstrip() for c in message.comments]
+    out += [f"CREATION_DATE = {message.creation_date}", f"ORIGINATOR = {message.originator}"]
+    if message.message_id is not None:
+        out.append(f"MESSAGE_ID = {message.message_id}")
+    out += ["", f"OBJECT_NAME = {message.object_name}", f"OBJECT_ID = {message.object_id}"]
+    if message.center_name is not None:
+        out.append(f"CENTER_NAME = {message.center_name}")
+    out += [f"TIME_SYSTEM = {message.time_system}", "", f"EPOCH = {message.epoch}"]
+    for r in message.rotations:
+        out += ["", "QUAT_START", f"COMMENT {_STRUCT} rotation = q_{r.name}"]
+        out += [f"COMMENT {c}".rstrip() for c in r.comments]
+        if r.cov_rad2 is not None:
+            for i, row in enumerate(r.cov_rad2, start=1):
+                out.append(f"COMMENT {_STRUCT} covariance_rad2_row{i} = " + " ".join(_num(x) for x in row))
+            out.append(f"COMMENT {_STRUCT} sigma_arcsec = " + " ".join(_num(s) for s in r.sigma_arcsec))
+        q0, q1, q2, q3 = r.q
+        out += [
+            f"REF_FRAME_A = {apm_frame_name(r.relative_to)}",
+            f"REF_FRAME_B = {apm_frame_name(r.frame)}",
+            f"Q1 = {_num(q1)}",
+            f"Q2 = {_num(q2)}",
+            f"Q3 = {_num(q3)}",
+            f"QC = {_num(q0)}",
+            "QUAT_STOP",
+        ]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,502 @@
+"""Validating reader of ``star_trackers.csv``: stage 1 of calibrate, "load and account".
+
+:func:`read_star_trackers` reads the file that :mod:`boresight.io.telemetry` writes (format:
+``docs/formats.md``) and refuses anything else with one :class:`~boresight.errors.ParseError` naming
+file, line, field and text (RELIABILITY 1-3, 8, 23-24; text rules in :mod:`boresight.io._lexing`,
+rules shared with the telescope reader in :mod:`boresight.io._telemetry_common`). What it accepts
+is accounted per head: ``n_in = n_used + Σ rejected[reason]``
+(:class:`~boresight.io.telemetry_reader.StreamAccounting`), and repairs that keep a record
+(renormalised quaternions, undone sign flips, reordered records) are counted beside.
+
+Star trackers (per head, in canonical order: increasing ``t_s``)
+---------------------------------------------------------------
+* Header: ``format``, ``format_version`` (1), ``time_scale`` (UTC, TAI, TT, TDB), ``epoch``, ``frames``,
+  ``quaternion`` and ``flags`` must be exactly the declarations of the format (the convention is
+  declared, never guessed: a scalar-last or active file is refused), ``records`` must equal the
+  number of records (a truncated file), ``trackers`` (optional) declares the head indices.
+* Quaternions: a NaN/Inf component, a zero norm or ``|‖q‖ − 1| > 1e-3`` is an error naming the line
+  and time tag; ``1e-6 < |‖q‖ − 1| ≤ 1e-3`` is renormalised and counted (``renormalized``).
+* ``valid`` is 0/1 and must be 1 exactly when ``flags == 0``; flag bits other than 1 sun, 2 earth,
+  4 moon, 8 dropout are an error. Flagged records are kept (``use`` false) and rejected by their
+  first bit in the order dropout, sun, earth, moon.
+* Time tags strictly increase per head. An earlier tag or a repeated one is an error naming both
+  lines, unless asked: ``sort=True`` puts records in canonical order and counts the descents of
+  each head's file order as ``out_of_order``; ``dedupe=True`` drops a repeated record identical to
+  the first (up to the quaternion's sign) as ``duplicate`` and all copies of a repeat with other
+  values as ``duplicate_conflict`` (no guess which one is right). With ``sort=True`` the output does
+  not depend on the order of the file's lines, bit for bit (only ``line`` does). The stream also
+  counts ``file_order_breaks``: descents of the ``(t_s, tracker)`` order that ``docs/formats.md``
+  promises (e.g. two heads' records swapped), harmless per head and never an error.
+* Signs (RELIABILITY 4): heads write each sample with ``q0 ≥ 0``, so a series is not continuous.
+  The reader makes each head's series sign-continuous over its valid records (the first valid
+  record canonical; an invalid record takes the sign nearest to the previous valid one) and counts
+  the records it negated (``sign_flip``). Negation is exact, so negating any subset of the input
+  quaternions gives bit-identical arrays; ``negated`` says which were turned.
+* Outliers (RELIABILITY 13): with the heads' noise known (``instrument``), each valid record is
+  predicted from its two nearest valid neighbours by geodesic interpolation (extrapolation at a
+  segment's end); a constant rate cancels exactly, so a jump that no smooth rate explains shows as a
+  residual ``e`` (T axes) with ``χ² = Σ e_k² / (σ_k² (1 + (1 − f)² + f²))``, σ = (roll, cross,
+  cross). Records above ``outlier_sigma²`` that are local maxima are flagged ``outlier_rate`` and the
+  test repeats without them (a spike's neighbours are not blamed).
+* Excluded intervals (RELIABILITY 12): per head, the runs of records of each flag bit, of outliers,
+  and the gaps (``Δt > max_gap_s``) as ``gap`` intervals with no records.
+"""
+
+import pathlib
+import re
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from ..attitude import compose, conj, quat_from_rotvec, rotvec_from_quat
+from ..constants import ARCSEC
+from ..errors import InputError
+from ..frames.time import Epoch
+from ._lexing import check_columns, parse_header, parse_records, read_text_lines
+from ._telemetry_common import (
+    StreamAccounting,
+    check_records,
+    check_time_range,
+    common_header,
+    first_index,
+    frozen_array,
+    order_and_dupes,
+    record_error,
+)
+from .telemetry import (
+    QUATERNION_CONVENTION,
+    STAR_TRACKER_COLUMNS,
+    STAR_TRACKER_FLAGS,
+    STAR_TRACKER_FORMAT,
+)
+
+__all__ = [
+    "FLAG_ORDER",
+    "HEAD_REASONS",
+    "HEAD_REPAIRS",
+    "ST_FRAMES",
+    "ExcludedInterval",
+    "HeadData",
+    "StarTrackerData",
+    "read_star_trackers",
+]
+
+ST_FRAMES = "T = star-tracker head frame (boresight = first axis), I = GCRS axes"
+FLAG_ORDER = ((8, "dropout"), (1, "sun"), (2, "earth"), (4, "moon"))
+"""Flag bits in the order that picks a flagged record's rejection reason."""
+HEAD_REASONS = ("duplicate", "duplicate_conflict", "dropout", "sun", "earth", "moon", "outlier_rate")
+"""Rejection reasons of a star-tracker record."""
+HEAD_REPAIRS = ("renormalized", "sign_flip", "out_of_order")
+"""Counted repairs of kept star-tracker records."""
+_ALL_BITS = sum(STAR_TRACKER_FLAGS)
+_FLAGS_DECL = "bitmask " + " ".join(f"{k}={v}" for k, v in STAR_TRACKER_FLAGS.items()) + "; 0 = valid"
+_ST_KEYS = (
+    "format",
+    "format_version",
+    "time_scale",
+    "epoch",
+    "frames",
+    "quaternion",
+    "trackers",
+    "flags",
+    "records",
+)
+_ST_REQUIRED = ("format", "format_version", "time_scale", "epoch", "frames", "quaternion", "flags", "records")
+
+
+@dataclass(frozen=True)
+class ExcludedInterval:
+    """A run of one head's records excluded for ``reason`` (a flag bit name, ``outlier_rate``) or a
+    ``gap`` without records: first and last time tag [s] (for a gap: the records around it)."""
+
+    reason: str
+    start_s: float
+    stop_s: float
+    n_records: int
+
+
+@dataclass(frozen=True)
+class HeadData:
+    """One head's records in canonical order (increasing ``t_s``), duplicates removed.
+
+    Attributes
+    ----------
+    index : int
+        Head index (as in ``instrument.toml``).
+    name : str or None
+        Its name from the file header or the instrument.
+    t_s : ndarray, shape (n,)
+        Reported time tags [s after the epoch], strictly increasing.
+    q_TI : ndarray, shape (n, 4)
+        Reported q_TI (scalar first, passive), unit within 1e-6, sign-continuous.
+    valid : ndarray of bool, shape (n,)
+    flags : ndarray of int64, shape (n,)
+    outlier : ndarray of bool, shape (n,)
+        Flagged by the rate test (RELIABILITY 13).
+    use : ndarray of bool, shape (n,)
+        ``valid & ~outlier``: the records the pipeline may use.
+    negated : ndarray of bool, shape (n,)
+        ``q_TI`` is minus the file's quaternion (made continuous).
+    renormalized : ndarray of bool, shape (n,)
+    line : ndarray of int64, shape (n,)
+        File line of each record (the only field that depends on the file's line order).
+    excluded : tuple of ExcludedInterval
+    accounting : StreamAccounting
+    """
+
+    index: int
+    name: str | None
+    t_s: np.ndarray
+    q_TI: np.ndarray
+    valid: np.ndarray
+    flags: np.ndarray
+    outlier: np.ndarray
+    use: np.ndarray
+    negated: np.ndarray
+    renormalized: np.ndarray
+    line: np.ndarray
+    excluded: tuple
+    accounting: StreamAccounting
+
+
+@dataclass(frozen=True)
+class StarTrackerData:
+    """A validated ``star_trackers.csv``: header (values and their lines), epoch, one :class:`HeadData`
+    per head (by index; every head of the instrument, or of the header and the data)."""
+
+    path: str
+    epoch: Epoch
+    header: MappingProxyType
+    header_lines: MappingProxyType
+    heads: tuple
+    accounting: StreamAccounting
+
+    def head(self, index):
+        """The :class:`HeadData` of head ``index``."""
+        for h in self.heads:
+            if h.index == index:
+                return h
+        raise InputError(f"no head {index} in {self.path}; heads: {[h.index for h in self.heads]}")
+
+
+def _trackers_decl(header):
+    """``{index: name}`` from ``# trackers: 0=ST1 1=ST2``, or None when absent / 'see instrument.toml'."""
+    decl = header.values.get("trackers")
+    if decl is None or decl == "see instrument.toml":
+        return None
+    out = {}
+    for tok in decl.split():
+        m = re.fullmatch(r"(\d{1,6})=(\S+)", tok)
+        if m is None:
+            raise header.error("trackers", f"expected 'INDEX=NAME' items separated by spaces, got {tok!r}")
+        k = int(m[1])
+        if k in out:
+            raise header.error("trackers", f"head index {k} declared twice")
+        out[k] = m[2]
+    if not out:
+        raise header.error("trackers", "no heads declared")
+    return out
+
+
+def _runs(mask):
+    """(start, stop) index pairs (inclusive) of the runs of True in ``mask``."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]]).astype(np.int8)
+    d = np.diff(m)
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+
+
+def _sign_continuous(q, valid):
+    """Signs s (±1, shape (n,)) making ``s q`` continuous over the valid records."""
+    n = q.shape[0]
+    s = np.ones(n)
+    if n == 0:
+        return s
+    idx = np.flatnonzero(valid)
+    if idx.size == 0:
+        idx = np.arange(n)
+    qv = q[idx]
+    step = np.where(np.einsum("ij,ij->i", qv[1:], qv[:-1]) < 0.0, -1.0, 1.0)
+    first = qv[0]
+    nz = first[np.flatnonzero(first)[0]] if np.any(first) else 1.0
+    s0 = 1.0 if (first[0] > 0 or (first[0] == 0 and nz > 0)) else -1.0
+    s_chain = s0 * np.concatenate([[1.0], np.cumprod(step)])
+    s[idx] = s_chain
+    rest = np.setdiff1d(np.arange(n), idx)
+    if rest.size:
+        # reference: the last chain record before, else the first one after
+        pos = np.searchsorted(idx, rest) - 1
+        pos[pos < 0] = 0
+        ref = idx[pos]
+        d_raw = np.einsum("ij,ij->i", q[rest], q[ref])
+        s[rest] = np.where(d_raw * s[ref] < 0.0, -1.0, 1.0)
+    return s
+
+
+def _spike_outliers(t, q, sigma, threshold, max_gap_s, max_rounds=50):
+    """Mask of records (all valid, sign-continuous, t increasing) whose jump no smooth rate explains."""
+    n = t.size
+    out = np.zeros(n, bool)
+    keep = np.arange(n)
+    var0 = np.asarray(sigma, dtype=np.float64) ** 2
+    for _ in range(max_rounds):
+        m = keep.size
+        if m < 3:
+            break
+        tt, qq = t[keep], q[keep]
+        near = np.diff(tt) <= max_gap_s  # link i -> i+1
+        i = np.arange(m)
+        link_l = np.concatenate([[False], near])  # i-1 -> i
+        link_r = np.concatenate([near, [False]])  # i -> i+1
+        link_rr = np.concatenate([link_r[1:], [False]])  # i+1 -> i+2
+        link_ll = np.concatenate([[False], link_l[:-1]])  # i-2 -> i-1
+        a = np.full(m, -1)
+        b = np.full(m, -1)
+        both = link_l & link_r
+        a[both], b[both] = i[both] - 1, i[both] + 1
+        right = ~both & link_r & link_rr
+        a[right], b[right] = i[right] + 1, i[right] + 2
+        left = ~both & ~right & link_l & link_ll
+        a[left], b[left] = i[left] - 1, i[left] - 2
+        tested = a >= 0
+        chi2 = np.zeros(m)
+        if np.any(tested):
+            it, ia, ib = i[tested], a[tested], b[tested]
+            f = (tt[it] - tt[ia]) / (tt[ib] - tt[ia])
+            r_ab = rotvec_from_quat(compose(qq[ib], conj(qq[ia])))
+            q_pred = compose(quat_from_rotvec(f[:, None] * r_ab), qq[ia])
+            e = rotvec_from_quat(compose(qq[it], conj(q_pred)))
+            var = var0 * (1.0 + (1.0 - f) ** 2 + f**2)[:, None]
+            chi2[tested] = np.sum(e**2 / var, axis=1)
+        left_chi = np.concatenate([[0.0], chi2[:-1]])
+        right_chi = np.concatenate([chi2[1:], [0.0]])
+        bad = (chi2 > threshold**2) & (chi2 >= left_chi) & (chi2 >= right_chi)
+        if not np.any(bad):
+            break
+        out[keep[bad]] = True
+        keep = keep[~bad]
+    return out
+
+
+def _excluded(t, flags, outlier, max_gap_s):
+    out = []
+    for bit, reason in FLAG_ORDER:
+        for a, b in zip(*_runs(flags & bit != 0), strict=True):
+            out.append(ExcludedInterval(reason, float(t[a]), float(t[b]), int(b - a + 1)))
+    for a, b in zip(*_runs(outlier), strict=True):
+        out.append(ExcludedInterval("outlier_rate", float(t[a]), float(t[b]), int(b - a + 1)))
+    if max_gap_s is not None and t.size > 1:
+        for k in np.flatnonzero(np.diff(t) > max_gap_s):
+            out.append(ExcludedInterval("gap", float(t[k]), float(t[k + 1]), 0))
+    out.sort(key=lambda e: (e.start_s, e.reason))
+    return tuple(out)
+
+
+def _head_data(path, lines, index, name, rows, t, q_raw, q, valid, flags, renorm, line_no, opts, noise):
+    sort, dedupe, outlier_sigma, max_gap_s = opts
+    tr, qr = t[rows], q_raw[rows]
+
+    def same(i, j):
+        return np.all(qr[i] == qr[j], axis=1) | np.all(qr[i] == -qr[j], axis=1)
+
+    order, keep, n_reord, n_dup, n_conf = order_and_dupes(
+        path,
+        lines,
+        tr,
+        line_no[rows],
+        same,
+        sort=sort,
+        dedupe=dedupe,
+        what=f" (tracker {index})",
+        strict=True,
+    )
+    sel = rows[order[keep]]
+    th, qh, vh, fh = t[sel], q[sel], valid[sel], flags[sel]
+    s = _sign_continuous(qh, vh)
+    qh = qh * s[:, None]
+    gap = max_gap_s
+    if gap is None:
+        if noise is not None:
+            gap = 3.5 / noise[2]
+        elif th.size > 1:
+            gap = 3.5 * float(np.median(np.diff(th)))
+    outlier = np.zeros(th.size, bool)
+    if noise is not None:
+        iv = np.flatnonzero(vh)
+        sigma = np.array([noise[1], noise[0], noise[0]]) * ARCSEC
+        outlier[iv] = _spike_outliers(th[iv], qh[iv], sigma, outlier_sigma, gap)
+    rejected = dict.fromkeys(HEAD_REASONS, 0)
+    rejected["duplicate"], rejected["duplicate_conflict"] = n_dup, n_conf
+    left = np.ones(th.size, bool)
+    for bit, reason in FLAG_ORDER:
+        m = left & (fh & bit != 0)
+        rejected[reason] = int(m.sum())
+        left &= ~m
+    rejected["outlier_rate"] = int(outlier.sum())
+    use = vh & ~outlier
+    repaired = {
+        "renormalized": int(renorm[sel].sum()),
+        "sign_flip": int(np.sum(s < 0)),
+        "out_of_order": n_reord,
+    }
+    acc = StreamAccounting(f"star_trackers[{index}]", int(rows.size), int(use.sum()), rejected, repaired)
+    return HeadData(
+        index=index,
+        name=name,
+        t_s=frozen_array(th),
+        q_TI=frozen_array(qh),
+        valid=frozen_array(vh),
+        flags=frozen_array(fh),
+        outlier=frozen_array(outlier),
+        use=frozen_array(use),
+        negated=frozen_array(s < 0),
+        renormalized=frozen_array(renorm[sel]),
+        line=frozen_array(line_no[sel]),
+        excluded=_excluded(th, fh, outlier, gap),
+        accounting=acc,
+    )
+
+
+def read_star_trackers(path, *, sort=False, dedupe=False, instrument=None, outlier_sigma=8.0, max_gap_s=None):
+    """Read and validate ``star_trackers.csv`` (rules: module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    sort : bool
+        Put records in canonical order instead of refusing time tags that decrease (counted).
+    dedupe : bool
+        Drop repeated records instead of refusing them (counted).
+    instrument : boresight.io.instrument_reader.InstrumentDescription, optional
+        The heads it declares (indices, names: checked against the file) and their noise
+        (``sigma_cross_arcsec``, ``sigma_roll_arcsec``, ``rate_hz``) for the outlier test; without it
+        no outlier test is made.
+    outlier_sigma : float
+        Threshold of the rate test in σ (``χ² > outlier_sigma²``, 3 degrees of freedom).
+    max_gap_s : float, optional
+        Records further apart are not used to predict each other and are reported as a ``gap``;
+        default 3.5 sample periods (``1 / rate_hz``, else the median spacing).
+
+    Returns
+    -------
+    StarTrackerData
+
+    Raises
+    ------
+    ParseError
+        Any malformed or inconsistent input, naming file, line, field and text.
+    """
+    path = pathlib.Path(path)
+    lines = read_text_lines(path)
+    header, k = parse_header(path, lines, _ST_KEYS, _ST_REQUIRED)
+    epoch = common_header(header, STAR_TRACKER_FORMAT, ST_FRAMES)
+    if header.values["quaternion"] != QUATERNION_CONVENTION:
+        raise header.error(
+            "quaternion",
+            f"this reader takes only {QUATERNION_CONVENTION!r}; convert the file (the convention is "
+            "declared, never guessed)",
+        )
+    header.require("flags", (_FLAGS_DECL,))
+    declared = _trackers_decl(header)
+    check_columns(path, k + 1, lines[k], STAR_TRACKER_COLUMNS)
+    floats, ints, line_no = parse_records(path, lines, k + 1, STAR_TRACKER_COLUMNS, "fiffffii")
+    check_records(header, line_no.size)
+    t, q_raw = floats[:, 0], floats[:, 1:5]
+    trk, valid_i, flags = ints[:, 0], ints[:, 1], ints[:, 2]
+
+    def err(mask, field, problem):
+        i = first_index(mask)
+        return record_error(path, line_no, t, i, field, problem, lines)
+
+    check_time_range(path, line_no, t, lines)
+    bad_q = ~np.isfinite(q_raw)
+    if np.any(bad_q):
+        i, j = np.argwhere(bad_q)[0]
+        raise record_error(path, line_no, t, i, f"q{j}", "non-finite quaternion component", lines)
+    with np.errstate(over="ignore"):
+        norm = np.sqrt(np.einsum("ij,ij->i", q_raw, q_raw))
+    if np.any(norm == 0.0):
+        raise err(norm == 0.0, "q0", "zero-norm quaternion")
+    off = np.abs(norm - 1.0)
+    if np.any(~(off <= 1e-3)):
+        i = first_index(~(off <= 1e-3))
+        raise record_error(
+            path,
+            line_no,
+            t,
+            i,
+            "q0",
+            f"quaternion norm {float(norm[i])!r} differs from 1 by more than 1e-3 "
+            "(a units or format bug: expected unit q_TI, scalar first)",
+            lines,
+        )
+    renorm = off > 1e-6
+    q = np.where(renorm[:, None], q_raw / norm[:, None], q_raw)
+    if np.any(valid_i > 1):
+        raise err(valid_i > 1, "valid", "expected valid = 0 or 1")
+    if np.any(flags & ~_ALL_BITS):
+        raise err(flags & ~_ALL_BITS != 0, "flags", f"unknown flag bits (declared: {_FLAGS_DECL})")
+    valid = valid_i == 1
+    if np.any(valid != (flags == 0)):
+        raise err(valid != (flags == 0), "valid", "valid must be 1 exactly when flags = 0")
+    names = dict(declared or {})
+    heads_known = None
+    if instrument is not None:
+        heads_known = {h.index: h for h in instrument.star_trackers}
+        for idx, nm in names.items():
+            if idx not in heads_known or heads_known[idx].name != nm:
+                want = heads_known[idx].name if idx in heads_known else "no such head"
+                raise header.error("trackers", f"head {idx}={nm} does not match the instrument ({want})")
+        names = {i: h.name for i, h in heads_known.items()}
+    allowed = heads_known if heads_known is not None else declared
+    if allowed is not None and np.any(~np.isin(trk, list(allowed))):
+        src = "the instrument" if heads_known is not None else "the header line '# trackers'"
+        raise err(
+            ~np.isin(trk, list(allowed)), "tracker", f"head index not declared in {src}: {sorted(allowed)}"
+        )
+    indices = sorted(set(names) | set(np.unique(trk).tolist()))
+    opts = (sort, dedupe, outlier_sigma, max_gap_s)
+    heads = []
+    for idx in indices:
+        rows = np.flatnonzero(trk == idx)
+        noise = None
+        if heads_known is not None:
+            h = heads_known[idx]
+            noise = (h.sigma_cross_arcsec, h.sigma_roll_arcsec, h.rate_hz)
+        heads.append(
+            _head_data(
+                path,
+                lines,
+                idx,
+                names.get(idx),
+                rows,
+                t,
+                q_raw,
+                q,
+                valid,
+                flags,
+                renorm,
+                line_no,
+                opts,
+                noise,
+            )
+        )
+    total = StreamAccounting.total("star_trackers", [h.accounting for h in heads])
+    # the file is written sorted by (t_s, tracker): its descents (e.g. swapped records of two heads,
+    # harmless per head) are counted for the stream
+    key_desc = (np.diff(t) < 0) | ((np.diff(t) == 0) & (np.diff(trk) < 0))
+    total = StreamAccounting(
+        total.stream,
+        total.n_in,
+        total.n_used,
+        total.rejected,
+        {**total.repaired, "file_order_breaks": int(np.count_nonzero(key_desc))},
+    )
+    return StarTrackerData(
+        str(path),
+        epoch,
+        MappingProxyType(dict(header.values)),
+        MappingProxyType(dict(header.lines)),
+        tuple(heads),
+        total,
+    )

@@ -1,0 +1,195 @@
+"""Validating reader of ``telescope_stars.csv`` (the telescope's TDI star registrations): stage 1 of
+calibrate, "load and account".
+
+:func:`read_telescope_stars` reads the file that :mod:`boresight.io.telemetry` writes (format:
+``docs/formats.md``) and refuses anything else with one :class:`~boresight.errors.ParseError` naming
+file, line, field and text (RELIABILITY 1-3, 8, 23-24; text rules in :mod:`boresight.io._lexing`,
+rules shared with the star-tracker reader in :mod:`boresight.io._telemetry_common`). What it accepts
+is accounted: ``n_in = n_used + Σ rejected[reason]``
+(:class:`~boresight.io.telemetry_reader.StreamAccounting`), reordered records counted beside.
+
+Telescope registrations (canonical order: ``t_s``, then chip, column, drift, magnitude)
+---------------------------------------------------------------------------------------
+Header as for the star trackers (:mod:`boresight.io.star_tracker_reader`: ``format``,
+``format_version``, ``time_scale``, ``epoch``, ``records``) with ``frames`` and ``mag_band``, optional
+``chip_columns`` and ``tdi_stages``; ``chip`` must index ``chip_columns``, ``column_px`` lie on its
+chip ([−0.5, columns − 0.5]), ``|drift_px| ≤ tdi_stages``, ``mag`` in [−5, 30], ``|t_s| ≤ 1e11``.
+Time tags must not decrease (two stars may register at the same time); an identical repeated record
+is a ``duplicate`` (an error unless ``dedupe=True``); ``sort=True`` as for the trackers.
+"""
+
+import pathlib
+import re
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from ..frames.time import Epoch
+from ._lexing import check_columns, parse_header, parse_records, read_text_lines
+from ._telemetry_common import (
+    StreamAccounting,
+    check_records,
+    check_time_range,
+    common_header,
+    first_index,
+    frozen_array,
+    order_and_dupes,
+    record_error,
+)
+from .telemetry import TELESCOPE_COLUMNS, TELESCOPE_FORMAT
+
+__all__ = ["TELESCOPE_FRAMES", "TelescopeData", "read_telescope_stars"]
+
+TELESCOPE_FRAMES = "V = CCD frame (v1 = -s1; column_px along v2 within its chip, TDI transfer along +v3)"
+_TEL_KEYS = (
+    "format",
+    "format_version",
+    "time_scale",
+    "epoch",
+    "frames",
+    "mag_band",
+    "records",
+    "chip_columns",
+    "tdi_stages",
+)
+_TEL_REQUIRED = ("format", "format_version", "time_scale", "epoch", "frames", "mag_band", "records")
+
+
+@dataclass(frozen=True)
+class TelescopeData:
+    """A validated ``telescope_stars.csv`` in canonical order (arrays of shape (n,))."""
+
+    path: str
+    epoch: Epoch
+    header: MappingProxyType
+    header_lines: MappingProxyType
+    mag_band: str
+    chip_columns: tuple | None
+    tdi_stages: int | None
+    t_s: np.ndarray
+    chip: np.ndarray
+    column_px: np.ndarray
+    drift_px: np.ndarray
+    mag: np.ndarray
+    line: np.ndarray
+    accounting: StreamAccounting
+
+
+def _chip_columns(header, given):
+    if "chip_columns" in header.values:
+        decl = header.values["chip_columns"]
+        if not re.fullmatch(r"\d{1,6}(,\d{1,6}){0,99}", decl):
+            raise header.error("chip_columns", f"expected comma-separated column counts, got {decl!r}")
+        cols = tuple(int(x) for x in decl.split(","))
+        if min(cols) < 1:
+            raise header.error("chip_columns", "every chip must have at least one column")
+        if given is not None and tuple(given) != cols:
+            raise header.error(
+                "chip_columns", f"inconsistent with the instrument's chip_columns {list(given)}"
+            )
+        return cols
+    return None if given is None else tuple(given)
+
+
+def _tdi_stages(header, given):
+    if "tdi_stages" in header.values:
+        decl = header.values["tdi_stages"]
+        if not re.fullmatch(r"\d{1,6}", decl) or int(decl) < 1:
+            raise header.error("tdi_stages", f"expected a positive integer, got {decl!r}")
+        if given is not None and int(decl) != given:
+            raise header.error("tdi_stages", f"inconsistent with the instrument's tdi_stages {given}")
+        return int(decl)
+    return given
+
+
+def read_telescope_stars(path, *, sort=False, dedupe=False, chip_columns=None, tdi_stages=None):
+    """Read and validate ``telescope_stars.csv`` (rules: module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    sort, dedupe : bool
+        As for :func:`~boresight.io.star_tracker_reader.read_star_trackers`.
+    chip_columns : sequence of int, optional
+        Columns per chip from the instrument; checked against the header's, used for the ranges.
+    tdi_stages : int, optional
+        From the instrument; checked against the header's.
+
+    Returns
+    -------
+    TelescopeData
+    """
+    path = pathlib.Path(path)
+    lines = read_text_lines(path)
+    header, k = parse_header(path, lines, _TEL_KEYS, _TEL_REQUIRED)
+    epoch = common_header(header, TELESCOPE_FORMAT, TELESCOPE_FRAMES)
+    mag_band = header.values["mag_band"]
+    if not mag_band:
+        raise header.error("mag_band", "empty magnitude band")
+    cols = _chip_columns(header, chip_columns)
+    stages = _tdi_stages(header, tdi_stages)
+    check_columns(path, k + 1, lines[k], TELESCOPE_COLUMNS)
+    floats, ints, line_no = parse_records(path, lines, k + 1, TELESCOPE_COLUMNS, "fifff")
+    check_records(header, line_no.size)
+    t, col, drift, mag = floats.T
+    chip = ints[:, 0]
+
+    def check(mask, field, problem):
+        if np.any(mask):
+            raise record_error(path, line_no, t, first_index(mask), field, problem, lines)
+
+    check_time_range(path, line_no, t, lines)
+    if cols is not None:
+        check(chip >= len(cols), "chip", f"chip index beyond the {len(cols)} chips of chip_columns")
+        width = np.asarray(cols, dtype=np.float64)[np.minimum(chip, len(cols) - 1)]
+        check(
+            ~((col >= -0.5) & (col <= width - 0.5)),
+            "column_px",
+            "column outside its chip [-0.5, columns - 0.5]",
+        )
+    else:
+        check(~(np.abs(col) <= 1e6), "column_px", "column out of range (|column_px| <= 1e6)")
+    lim = float(stages) if stages is not None else 1e6
+    check(~(np.abs(drift) <= lim), "drift_px", f"drift out of range (|drift_px| <= {lim:g})")
+    check(~((mag >= -5.0) & (mag <= 30.0)), "mag", "magnitude out of range [-5, 30]")
+    n = t.size
+    rec = np.column_stack([t, chip.astype(np.float64), col, drift, mag])
+
+    def same(i, j):
+        return np.all(rec[i] == rec[j], axis=1)
+
+    pre = np.lexsort((np.arange(n), mag, drift, col, chip, t)) if sort else np.arange(n)
+    order, keep, n_reord, n_dup, _ = order_and_dupes(
+        path,
+        lines,
+        t[pre],
+        line_no[pre],
+        lambda i, j: same(pre[i], pre[j]),
+        sort=False,
+        dedupe=dedupe,
+        what="",
+        strict=False,
+    )
+    if sort:
+        n_reord = int(np.count_nonzero(np.diff(t) < 0))
+    sel = pre[order[keep]]
+    acc = StreamAccounting(
+        "telescope_stars", n, int(sel.size), {"duplicate": n_dup}, {"out_of_order": n_reord}
+    )
+    return TelescopeData(
+        path=str(path),
+        epoch=epoch,
+        header=MappingProxyType(dict(header.values)),
+        header_lines=MappingProxyType(dict(header.lines)),
+        mag_band=mag_band,
+        chip_columns=cols,
+        tdi_stages=stages,
+        t_s=frozen_array(t[sel]),
+        chip=frozen_array(chip[sel]),
+        column_px=frozen_array(col[sel]),
+        drift_px=frozen_array(drift[sel]),
+        mag=frozen_array(mag[sel]),
+        line=frozen_array(line_no[sel]),
+        accounting=acc,
+    )
