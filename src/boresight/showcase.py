@@ -1,4 +1,4 @@
-"""``boresight demo`` until the calibration pipeline exists: the built layers on synthetic data.
+"""``boresight showcase``: the attitude layers alone on synthetic data (``boresight demo`` runs the pipeline).
 
 Two measured experiments, every draw from one seeded Generator, nothing invented:
 
@@ -159,14 +159,11 @@ def format_showcase(r):
 
 
 def not_built_yet():
-    """What the demo does not run yet, said plainly."""
+    """What the showcase does not run, said plainly."""
     return "\n".join(
         [
-            "Built but not exercised by this demo: time scales, Earth frames, orbits, star catalogs,",
-            "apparent directions, the instrument models and the simulator (`boresight simulate",
-            "paper-acac -o RUN_DIR` writes the reference run; their tests run in `make test`).",
-            "Not built yet, so not run and not reported: the calibration pipeline (cluster attitude,",
-            "star identification, alignment q_VA, CCD roll, CRLB); Monte Carlo studies;",
+            "Not run by this showcase: the instruments, the simulator and the calibration pipeline",
+            "(`boresight demo` runs those end to end). Not built yet: Monte Carlo studies,",
             "Earth-observation refinement and reconstruction.",
         ]
     )

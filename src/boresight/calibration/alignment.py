@@ -66,6 +66,7 @@ __all__ = [
     "alignment_from_windows",
     "ccd_roll_from_drift",
     "measurement_covariance",
+    "predict_motion_drift",
     "q_SA_from",
     "solve_alignment",
     "tangent_model",
@@ -378,7 +379,62 @@ def _roll_model(theta, x2, N, f, x3_mid):
     return d, a
 
 
-def ccd_roll_from_drift(transits, *, tdi_stages, focal_length_m, x3_mid_m=0.0, n_iter=3):
+def predict_motion_drift(transits, geometry, q_VA, omega_AI_A, omega_mean_A):
+    """Column drift [px] that the residual attitude motion adds to each transit's accumulation.
+
+    The constant-rate drift model of :func:`ccd_roll_from_drift` takes the image motion of a rotation
+    fixed in V. The real rate ``ω(t)`` wanders about its scan mean (attitude-control residuals), and
+    the part ``δω = ω(t) − ω̄`` moves the image across the columns during the accumulation:
+
+        drift_motion,k ≈ T ẋ2(u_S,k, C_SV C_VA δω_A(t_k − T/2)) / pitch,    T = N · line_period
+
+    with ẋ2 the cross-column image velocity of :func:`boresight.instruments.ccd_velocity` (linear in
+    the rate) for the measured direction. The mean rate ω̄ is left to the constant-rate model (its
+    direction relative to the columns *is* the roll θ).
+
+    Parameters
+    ----------
+    transits : MatchedTransits
+    geometry : TelescopeGeometry
+        The nominal geometry (its ``C_VS``, line period, TDI stages, pitch).
+    q_VA : array_like, shape (4,)
+        The alignment estimate.
+    omega_AI_A : callable
+        ``t (K,) → (K, 3)`` the cluster rate [rad/s] in A (e.g. ``AttitudeSmoother.omega``).
+    omega_mean_A : array_like, shape (3,)
+        The scan-mean cluster rate [rad/s] in A.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Predicted motion-induced drift [px]; subtract it from the measured drift
+        (``ccd_roll_from_drift(..., motion_drift_px=...)``).
+    """
+    from ..errors import DataRangeError
+    from ..instruments import ccd_velocity
+
+    if not isinstance(transits, MatchedTransits):
+        raise InputError(f"transits must be MatchedTransits, got {type(transits).__name__}")
+    T = geometry.tdi_stages * geometry.line_period_s
+    t_mid = transits.t_s - 0.5 * T
+    try:
+        w = np.asarray(omega_AI_A(t_mid), dtype=np.float64)
+    except DataRangeError:  # an accumulation that starts before the attitude data: rate at t_s
+        w = np.empty((t_mid.size, 3))
+        for k in range(t_mid.size):
+            try:
+                w[k] = omega_AI_A(t_mid[k : k + 1])[0]
+            except DataRangeError:
+                w[k] = omega_AI_A(transits.t_s[k : k + 1])[0]
+    d_omega_V = (w - np.asarray(omega_mean_A, dtype=np.float64)) @ dcm_from_quat(q_VA).T
+    C_SV = geometry.C_VS.T
+    _, x_dot = ccd_velocity(geometry, transits.u_V @ C_SV.T, d_omega_V @ C_SV.T)
+    return x_dot[..., 0] * T / geometry.pixel_pitch_m
+
+
+def ccd_roll_from_drift(
+    transits, *, tdi_stages, focal_length_m, x3_mid_m=0.0, n_iter=3, motion_drift_px=None
+):
     """CCD roll θ (V about v1 vs S) from the column drift by weighted least squares.
 
     Parameters
@@ -393,6 +449,9 @@ def ccd_roll_from_drift(transits, *, tdi_stages, focal_length_m, x3_mid_m=0.0, n
         x3 of the TDI zone centre in V [m] (0 when the zone is centred on the CCD origin).
     n_iter : int
         Gauss-Newton steps (the model is nearly linear; 3 reach rounding).
+    motion_drift_px : array_like, shape (K,), optional
+        Drift induced by the residual attitude motion (:func:`predict_motion_drift`), subtracted from
+        the measured drift before the fit (default: none, the constant-rate model alone).
     """
     if not isinstance(transits, MatchedTransits):
         raise InputError(f"transits must be MatchedTransits, got {type(transits).__name__}")
@@ -400,6 +459,11 @@ def ccd_roll_from_drift(transits, *, tdi_stages, focal_length_m, x3_mid_m=0.0, n
     if use.size < 1:
         raise InputError("the CCD roll needs at least one usable transit")
     d = transits.drift_px[use]
+    if motion_drift_px is not None:
+        md = np.broadcast_to(np.asarray(motion_drift_px, dtype=np.float64), transits.drift_px.shape)
+        if not np.all(np.isfinite(md)):
+            raise InputError("motion_drift_px must be finite")
+        d = d - md[use]
     s = transits.drift_sigma_px[use]
     x2 = transits.x2_m[use]
     N, f = float(tdi_stages), float(focal_length_m)

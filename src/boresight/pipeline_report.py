@@ -1,0 +1,622 @@
+"""The report directory of ``boresight calibrate``: truth comparison, figures, result files, summary table.
+
+Order of writing (each file atomic): ``figures/*.png``, ``result.json``, ``alignment.apm``,
+``residuals.csv``, ``index.html`` (which refers to the figures, so they come first). Layout and
+fields: ``docs/formats.md``, "Report directory". Nothing here reads the clock: the same run and
+config give byte-identical ``result.json``, ``residuals.csv`` and ``alignment.apm``.
+"""
+
+import json
+import pathlib
+
+import numpy as np
+
+from .attitude import compose, conj, rotate, rotvec_from_quat
+from .constants import ARCSEC
+from .errors import InputError, ParseError
+
+__all__ = ["format_summary", "load_truth", "truth_comparison", "write_report"]
+
+
+# ------------------------------------------------------------------------------------------------ truth
+def load_truth(path):
+    """The ``truth.json`` document (a dict); ParseError naming the file when it is not one."""
+    path = pathlib.Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ParseError(f"cannot read the truth file: {exc.strerror or exc}", path=path) from None
+    except json.JSONDecodeError as exc:
+        raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    if not isinstance(doc, dict) or doc.get("format") != "boresight-truth":
+        raise ParseError(
+            "not a boresight truth file (expected format 'boresight-truth')", path=path, field="format"
+        )
+    return doc
+
+
+def _canon(q):
+    q = np.asarray(q, dtype=np.float64)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def truth_rotations(doc, heads_used):
+    """True q_VA, q_SA, q_TA and θ for the cluster frame realised by ``heads_used``.
+
+    The calibrated A is the chordal mean of the *used* heads' body frames (a head that is never valid
+    cannot enter it), so the truth is re-expressed in that frame: ``q_A'B = normalise(Σ_{p used}
+    q_{B_p B})``, ``q_{B_p B} = conj(q_TB_nom) ∘ q_TB_true``. With all heads used this is truth.json's
+    ``q_AB``.
+    """
+    heads = {int(h["index"]): h for h in doc["star_trackers"]["heads"]}
+    q_BpB = np.array(
+        [
+            _canon(compose(conj(np.array(heads[p]["q_TB_nominal"])), np.array(heads[p]["q_TB_true"])))
+            for p in heads_used
+        ]
+    )
+    s = q_BpB.sum(axis=0)
+    q_AB = _canon(s / np.linalg.norm(s))
+    q_SB = np.array(doc["telescope"]["q_SB"])
+    q_VS = np.array(doc["telescope"]["q_VS"])
+    q_SA = _canon(compose(q_SB, conj(q_AB)))
+    q_VA = _canon(compose(q_VS, q_SA))
+    q_TA = {p: _canon(compose(np.array(heads[p]["q_TB_true"]), conj(q_AB))) for p in heads_used}
+    q_AB_all = np.array(doc["star_trackers"]["q_AB"])
+    return {
+        "q_VA": q_VA,
+        "q_SA": q_SA,
+        "q_TA": q_TA,
+        "q_AB": q_AB,
+        "theta_arcsec": float(doc["telescope"]["ccd_roll_arcsec"]),
+        "frame_A_shift_arcsec": rotvec_from_quat(compose(q_AB, conj(q_AB_all))) / ARCSEC,
+        "q_SB": q_SB,
+        "q_VS": q_VS,
+    }
+
+
+def _motion(doc):
+    from .simulation.motion import ResidualTerms, ScanMotion
+
+    m = doc["motion"]
+    r = m["residual"]
+    axis = {"b1": 0, "b2": 1, "b3": 2}[m["axis"].lstrip("+-")]
+    sign = -1.0 if m["axis"].startswith("-") else 1.0
+    res = ResidualTerms(
+        amplitude=np.array(r["amplitude_rad"], dtype=float),
+        freq_hz=np.array(r["freq_hz"], dtype=float),
+        phase=np.array(r["phase_rad"], dtype=float),
+        axis=np.array(r["axis"], dtype=np.int64),
+    )
+    return ScanMotion(np.array(m["q_BI0"]), sign * float(m["rate_rad_s"]), axis, res)
+
+
+def _err(est, q_true):
+    err = -rotvec_from_quat(compose(q_true, conj(est.q))) / ARCSEC
+    sig = est.sigma_arcsec
+    return {"error_arcsec": err.tolist(), "error_over_sigma": (err / sig).tolist(), "q_true": q_true.tolist()}
+
+
+def truth_comparison(st, doc):
+    """Errors of every estimate against the truth document ``doc`` (estimate − truth, arcsec, per axis)."""
+    from .attitude.error_angles import tilt_and_twist
+    from .calibration.windows import window_errors
+
+    tr = truth_rotations(doc, st.cluster.used)
+    est = st.estimates
+    out = {
+        "frame_A": "chordal mean of the used heads' body frames",
+        "frame_A_vs_all_heads_arcsec": tr["frame_A_shift_arcsec"].tolist(),
+        "q_VA": _err(est["direct"], tr["q_VA"]),
+        "q_VA_direct": _err(est["direct"], tr["q_VA"]),
+        "q_VA_windows": _err(est["windows"], tr["q_VA"]),
+        "q_SA": _err(est["q_SA"], tr["q_SA"]),
+        "q_TA": [_err(e, tr["q_TA"][p]) for e, p in zip(st.q_TA, st.cluster.used, strict=True)],
+    }
+    if est["limited"] is not None:
+        out["q_VA_limited"] = _err(est["limited"], tr["q_VA"])
+    tt = tilt_and_twist(compose(tr["q_VA"], conj(est["direct"].q)))
+    out["q_VA"]["tilt_arcsec"] = float(tt.tilt) / ARCSEC
+    out["q_VA"]["twist_arcsec"] = -float(tt.twist) / ARCSEC  # estimate − truth
+    th = st.roll_info
+    err_t = th["theta_arcsec"] - tr["theta_arcsec"]
+    # the drift measures V about the *scan axis* (b2): with S ≠ B, θ_drift = θ + the S-vs-B roll
+    q_VB = compose(tr["q_VS"], tr["q_SB"])
+    roll_VB = float(rotvec_from_quat(compose(q_VB, conj(np.array([0.0, 0.0, 1.0, 0.0]))))[0]) / ARCSEC
+    out["ccd_roll"] = {
+        "theta_true_arcsec": tr["theta_arcsec"],
+        "error_arcsec": err_t,
+        "error_over_sigma": err_t / th["sigma_arcsec"],
+        "error_uncorrected_arcsec": th["theta_uncorrected_arcsec"] - tr["theta_arcsec"],
+        "roll_V_vs_B_true_arcsec": roll_VB,
+    }
+    motion = _motion(doc)
+
+    def q_VI_true(t):
+        return compose(tr["q_VS"], compose(tr["q_SB"], motion.q_BI(t)))
+
+    raw = window_errors(st.windows, q_VI_true)
+    smooth = window_errors(st.windows, q_VI_true, st.q_VI_smoothed)
+
+    def rms(x):
+        x = x[np.isfinite(x)]
+        return float(np.sqrt(np.mean(x**2))) / ARCSEC if x.size else None
+
+    out["windows"] = {
+        "t_s": st.windows.t_c.tolist(),
+        "tilt_arcsec": np.nan_to_num(raw.tilt / ARCSEC, nan=-1.0).tolist(),
+        "twist_arcsec": np.nan_to_num(raw.twist / ARCSEC, nan=0.0).tolist(),
+        "rms_tilt_arcsec": rms(raw.tilt),
+        "rms_twist_arcsec": rms(raw.twist),
+        "rms_tilt_smoothed_arcsec": rms(smooth.tilt),
+        "rms_twist_smoothed_arcsec": rms(smooth.twist),
+    }
+    reg = doc.get("telescope_registrations")
+    if reg is not None:
+        ids = np.array(reg["catalog_id"], dtype=object)[np.array(reg["written"], dtype=bool)]
+        if ids.size == st.star_id.status.size:
+            m = st.star_id.matched
+            got = st.star_id.catalog_id
+            wrong = [int(k) for k in np.flatnonzero(m) if got[k] is None or int(got[k]) != int(ids[k])]
+            out["star_id"] = {
+                "n_matched": int(m.sum()),
+                "n_misidentified": len(wrong),
+                "misidentified": wrong,
+            }
+    out["_q_VI_true"] = q_VI_true
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- body
+def _est_dict(e):
+    from .io.report import rotation_summary
+
+    rs = rotation_summary(e.name, e.q, e.cov, q_nominal=e.q_nominal, crlb_cov_rad2=e.crlb, axes=e.axes)
+    d = {
+        "name": e.name,
+        "frame": e.frame,
+        "relative_to": e.relative_to,
+        "q": _canon(e.q),
+        "q_nominal": _canon(e.q_nominal),
+        "rotvec_from_nominal_arcsec": list(rs.estimate_arcsec),
+        "cov_rad2": e.cov,
+        "sigma_arcsec": list(rs.sigma_arcsec),
+    }
+    if e.crlb is not None:
+        d["crlb_cov_rad2"] = e.crlb
+        d["crlb_sigma_arcsec"] = list(rs.crlb_arcsec)
+        d["sigma_over_crlb"] = (np.array(rs.sigma_arcsec) / np.array(rs.crlb_arcsec)).tolist()
+    return d
+
+
+def _accounting(st):
+    acc = {}
+    for k, v in st.run.accounting_dict().items():
+        acc[k] = {"in": v["n_in"], "used": v["n_used"], "rejected": dict(v["rejected"])}
+    acc.update(st.cluster.accounting)
+    res = st.star_id
+    acc["star_identification"] = {"in": res.n_in, "used": res.n_matched, "rejected": dict(res.counts)}
+    return acc
+
+
+def _residuals(st):
+    """Per telescope transit: residual against the final direct alignment (used) or the star-id one."""
+    res, tr, run = st.star_id, st.transits, st.run
+    n = res.status.size
+    cross = res.residual_V[:, 0] / ARCSEC
+    along = res.residual_V[:, 1] / ARCSEC
+    chi2 = res.chi2.copy()
+    if len(tr):
+        q = st.estimates["direct"].q
+        p = rotate(q, rotate(st.cluster.model.q_AI(tr.t_s), tr.u_I))
+        u = tr.u_V
+        v2 = np.array([0.0, 1.0, 0.0])
+        e_c = v2 - (u @ v2)[:, None] * u
+        e_c /= np.linalg.norm(e_c, axis=1, keepdims=True)
+        e_a = np.cross(e_c, u)
+        r = u - p
+        rows = st.matched_rows
+        cross[rows] = np.einsum("ki,ki->k", r, e_c) / ARCSEC
+        along[rows] = np.einsum("ki,ki->k", r, e_a) / ARCSEC
+        chi2[rows] = ((cross[rows] ** 2 + along[rows] ** 2) * ARCSEC**2) / tr.sigma**2
+    status = ["used" if s == "matched" else str(s) for s in res.status]
+    ids = [None if c is None else int(c) for c in res.catalog_id]
+    return {
+        "t_s": run.telescope.t_s,
+        "transit": np.arange(n),
+        "catalog_id": ids,
+        "status": status,
+        "res_cross_arcsec": cross,
+        "res_along_arcsec": along,
+        "chi2": chi2,
+        "mag": run.telescope.mag,
+        "chip": run.telescope.chip,
+        "column_px": run.telescope.column_px,
+        "drift_px": run.telescope.drift_px,
+    }
+
+
+def result_body(st, truth):
+    est = st.estimates
+    primary = est["direct"] if st.config.alignment_report == "direct" else est["windows"]
+    d, w = est["direct"], est["windows"]
+    ratio = (w.sigma_arcsec / d.sigma_arcsec).tolist()
+    res = st.star_id
+    body = {
+        "run_dir": str(pathlib.Path(st.run.run_dir).name),
+        "config": st.config.as_toml_dict(),
+        "estimates": {
+            "q_VA": {**_est_dict(primary), "method": st.config.alignment_report},
+            "q_VA_direct": _est_dict(d),
+            "q_VA_windows": _est_dict(w),
+            "q_VA_limited": None if est["limited"] is None else _est_dict(est["limited"]),
+            "q_SA": _est_dict(est["q_SA"]),
+            "q_TA": [{"head": p, **_est_dict(e)} for p, e in zip(st.cluster.used, st.q_TA, strict=True)],
+            "ccd_roll": st.roll_info,
+        },
+        "comparison": {
+            "windows_over_direct_sigma": ratio,
+            "better": "direct" if np.prod(ratio) >= 1.0 else "windows",
+        },
+        "cluster": {
+            **st.cluster.summary,
+            "heads_excluded": [{"head": p, "reason": r} for p, r in st.cluster.excluded],
+        },
+        "star_id": {
+            "n_in": res.n_in,
+            "n_matched": res.n_matched,
+            "counts": dict(res.counts),
+            "consensus_ok": bool(res.consensus_ok),
+            "consensus_support": int(res.consensus_support),
+            "consensus_delta_V_arcsec": (res.delta_V / ARCSEC).tolist(),
+            "rejections": [
+                {
+                    "transit": r.transit,
+                    "t_s": r.t_s,
+                    "reason": r.reason,
+                    "catalog_id": None if r.catalog_id is None else int(r.catalog_id),
+                    "residual_arcsec": None
+                    if not np.all(np.isfinite(r.residual_V))
+                    else (np.asarray(r.residual_V) / ARCSEC).tolist(),
+                    "chi2": None if not np.isfinite(r.chi2) else float(r.chi2),
+                }
+                for r in res.rejections
+            ],
+        },
+        "windows": st.windows_info,
+        "accounting": _accounting(st),
+        "warnings": list(st.warnings),
+    }
+    if truth is not None:
+        body["truth"] = {k: v for k, v in truth.items() if not k.startswith("_")}
+    return body
+
+
+# --------------------------------------------------------------------------------------------- figures
+def _figures(st, fig_dir, truth):
+    from .attitude.error_angles import tilt_and_twist, tilt_twist_sigma
+    from .instruments import ccd_from_pixel, direction_V_from_pixel
+    from .plots import (
+        ccd_trace_I,
+        plot_ccd_trace_sky,
+        plot_focal_plane_residuals,
+        plot_head_availability,
+        plot_window_errors,
+        save_figure,
+    )
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    cover = st.run.instrument.cover.open_s
+    out = []
+    wins, model = st.windows, st.cluster.model
+    ok = wins.valid
+    q_pred = compose(st.estimates["direct"].q, wins.q_AI_c)  # the cluster prediction C_VA q_AI at t_c
+    tt = tilt_and_twist(compose(np.where(ok[:, None], wins.q_VI, q_pred), conj(q_pred)))
+    sg = tilt_twist_sigma(np.where(ok[:, None, None], wins.cov, np.eye(3) * 1e-20))
+    kw = {}
+    if truth is not None:
+        kw = {
+            "truth_tilt_arcsec": truth["windows"]["tilt_arcsec"],
+            "truth_twist_arcsec": truth["windows"]["twist_arcsec"],
+        }
+    sel = np.flatnonzero(ok)
+    if sel.size:
+        kw = {k: np.asarray(v)[sel] for k, v in kw.items()}
+        fig = plot_window_errors(
+            wins.t_c[sel],
+            tt.tilt[sel] / ARCSEC,
+            tt.twist[sel] / ARCSEC,
+            sigma_tilt_arcsec=np.sqrt(2.0) * sg.tilt[sel] / ARCSEC,
+            sigma_twist_arcsec=sg.twist[sel] / ARCSEC,
+            label="window vs C_VA q_AI",
+            cover_open_s=cover,
+            **kw,
+        )
+        out.append(
+            ("Moving-window errors over the scan (δφe, δφx)", save_figure(fig, fig_dir / "window_errors.png"))
+        )
+    resid = _residuals(st)
+    tel, g = st.run.telescope, st.geometry
+    x = ccd_from_pixel(g, tel.chip, tel.column_px) * 1e3
+    edges = sorted({float(e) * 1e3 for e in (*g.chip_starts_m, *g.chip_ends_m)})
+    fig = plot_focal_plane_residuals(
+        x[:, 0],
+        x[:, 1],
+        np.nan_to_num(resid["res_cross_arcsec"]),
+        np.nan_to_num(resid["res_along_arcsec"]),
+        outlier=np.array([s != "used" for s in resid["status"]]),
+        chip_edges_mm=edges,
+    )
+    out.append(
+        ("Transit residuals on the focal plane", save_figure(fig, fig_dir / "focal_plane_residuals.png"))
+    )
+    heads = st.run.star_trackers.heads
+    fig = plot_head_availability(
+        [h.t_s for h in heads],
+        [np.where(h.outlier & (h.flags == 0), 8, h.flags) for h in heads],
+        head_names=[h.name or f"T{h.index + 1}" for h in heads],
+        cover_open_s=cover,
+    )
+    out.append(("Star-tracker head availability", save_figure(fig, fig_dir / "head_availability.png")))
+    t = np.clip(np.arange(model.t[0], model.t[-1], 5.0), model.t[0], model.t[-1])
+    try:
+        q_VI = compose(st.estimates["direct"].q, model.q_AI(t))
+    except InputError:  # gaps in the cluster attitude: only the samples it answers
+        t = model.t[:: max(1, round(5.0 / float(np.median(np.diff(model.t)))))]
+        q_VI = compose(st.estimates["direct"].q, model.q_AI(t))
+    ends = direction_V_from_pixel(
+        g, np.array([0, len(g.chip_columns) - 1]), np.array([0.0, g.chip_columns[-1] - 1.0])
+    )
+    tr_I = ccd_trace_I(q_VI, ends)
+    stars = st.star_id.u_star_I
+    have = np.all(np.isfinite(stars), axis=1)
+    fig = plot_ccd_trace_sky(
+        tr_I[:, 0],
+        tr_I[:, 1],
+        t_s=t,
+        cover_open_s=cover,
+        stars_u_I=stars[have] if have.any() else None,
+        star_used=st.star_id.matched[have] if have.any() else None,
+    )
+    out.append(
+        ("Trace of the CCD line on the sky ([SB] Fig. 4)", save_figure(fig, fig_dir / "ccd_trace_sky.png"))
+    )
+    return [(c, f"figures/{pathlib.Path(p).name}") for c, p in out]
+
+
+# ----------------------------------------------------------------------------------------------- write
+def _apm(st, path):
+    from .io.apm import ApmQuaternion, AttitudeParameterMessage, write_apm
+
+    est = st.estimates
+    primary = est["direct"] if st.config.alignment_report == "direct" else est["windows"]
+    rot = [
+        ApmQuaternion("V", "A", tuple(_canon(primary.q)), primary.cov, (f"{primary.name}",)),
+        ApmQuaternion("S", "A", tuple(_canon(est["q_SA"].q)), est["q_SA"].cov, ("q_SA = conj(q_VS) o q_VA",)),
+        ApmQuaternion(
+            "V",
+            "S",
+            tuple(_canon(st.roll.q_VS)),
+            np.diag([st.roll.sigma**2, 0.0, 0.0]),
+            ("CCD roll from the column drift; tilts not estimated (covariance 0)",),
+        ),
+    ]
+    for p, e in zip(st.cluster.used, st.q_TA, strict=True):
+        rot.append(ApmQuaternion(f"T{p + 1}", "A", tuple(_canon(e.q)), e.cov, (f"mount of head {p}",)))
+    ep = st.run.epoch.iso(9).rstrip("Z")
+    cd = st.config.report_creation_date or ep.split(".")[0]
+    msg = AttitudeParameterMessage(
+        epoch=ep,
+        time_system=st.run.instrument.time_scale,
+        creation_date=cd,
+        rotations=tuple(rot),
+        comments=("boresight calibrate: fixed rotations",),
+    )
+    return write_apm(path, msg)
+
+
+def write_report(st, report_dir, *, truth_path=None):
+    """Write the report directory for :class:`~boresight.pipeline.StageResults`; returns the outcome."""
+    from .io.report import (
+        ReportHeader,
+        rotation_summary,
+        write_index_html,
+        write_residuals_csv,
+        write_result_json,
+    )
+    from .pipeline import CalibrationOutcome
+
+    out = pathlib.Path(report_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    truth = None if truth_path is None else truth_comparison(st, load_truth(truth_path))
+    header = ReportHeader(
+        epoch=st.run.epoch.iso(9),
+        time_scale=st.run.instrument.time_scale,
+        creation_date=st.config.report_creation_date or None,
+    )
+    paths = []
+    figures = _figures(st, out / "figures", truth) if st.config.report_figures else []
+    paths += [str(out / p) for _, p in figures]
+    body = result_body(st, truth)
+    paths.append(str(write_result_json(out / "result.json", body, header=header)))
+    paths.append(str(_apm(st, out / "alignment.apm")))
+    paths.append(str(write_residuals_csv(out / "residuals.csv", _residuals(st), header=header)))
+    est = st.estimates
+    rows = []
+    tr = None if truth is None else truth_rotations(load_truth(truth_path), st.cluster.used)
+    for key in ("direct", "windows", "limited", "q_SA"):
+        e = est[key]
+        if e is None:
+            continue
+        q_true = None if tr is None else (tr["q_SA"] if key == "q_SA" else tr["q_VA"])
+        rows.append(
+            rotation_summary(
+                e.name, e.q, e.cov, q_nominal=e.q_nominal, crlb_cov_rad2=e.crlb, q_true=q_true, axes=e.axes
+            )
+        )
+    for p, e in zip(st.cluster.used, st.q_TA, strict=True):
+        rows.append(
+            rotation_summary(
+                e.name,
+                e.q,
+                e.cov,
+                q_nominal=e.q_nominal,
+                crlb_cov_rad2=e.crlb,
+                q_true=None if tr is None else tr["q_TA"][p],
+                axes=e.axes,
+            )
+        )
+    ri = st.roll_info
+    facts = [
+        ("run directory", str(st.run.run_dir)),
+        (
+            "CCD roll θ [arcsec]",
+            f"{ri['theta_arcsec']:.3f} ± {ri['sigma_arcsec']:.3f} (CRLB {ri['crlb_arcsec']:.3f})",
+        ),
+        ("heads used", ", ".join(str(p) for p in st.cluster.used)),
+        ("transits identified", f"{st.star_id.n_matched} of {st.star_id.n_in}"),
+    ]
+    if truth is not None:
+        facts.append(("CCD roll error vs truth [arcsec]", f"{truth['ccd_roll']['error_arcsec']:.3f}"))
+    paths.append(
+        str(
+            write_index_html(
+                out / "index.html",
+                header=header,
+                rotations=rows,
+                accounting=body["accounting"],
+                warnings=st.warnings,
+                figures=figures,
+                facts=facts,
+            )
+        )
+    )
+    return CalibrationOutcome(
+        run_dir=str(st.run.run_dir),
+        report_dir=str(out),
+        q_VA=est["direct"] if st.config.alignment_report == "direct" else est["windows"],
+        q_VA_direct=est["direct"],
+        q_VA_windows=est["windows"],
+        q_VA_limited=est["limited"],
+        ccd_roll=dict(ri),
+        q_SA=est["q_SA"],
+        q_TA=st.q_TA,
+        heads_used=st.cluster.used,
+        heads_excluded=st.cluster.excluded,
+        accounting=body["accounting"],
+        star_id=body["star_id"],
+        windows=dict(st.windows_info),
+        cluster=body["cluster"],
+        warnings=tuple(st.warnings),
+        truth=None if truth is None else body["truth"],
+        paths=tuple(paths),
+        timings_s=dict(st.timings_s),
+    )
+
+
+# --------------------------------------------------------------------------------------------- summary
+def format_summary(outcome):
+    """The summary table of ``boresight calibrate`` (estimate, σ, CRLB per axis [arcsec]; counts)."""
+    rows = [outcome.q_VA_direct, outcome.q_VA_windows]
+    if outcome.q_VA_limited is not None:
+        rows.append(outcome.q_VA_limited)
+    rows += [outcome.q_SA, *outcome.q_TA]
+    tru = outcome.truth or {}
+    key_of = {
+        id(outcome.q_VA_direct): "q_VA_direct",
+        id(outcome.q_VA_windows): "q_VA_windows",
+        id(outcome.q_SA): "q_SA",
+    }
+    if outcome.q_VA_limited is not None:
+        key_of[id(outcome.q_VA_limited)] = "q_VA_limited"
+    lines = []
+    head = f"{'rotation / axis':<44} {'estimate':>10} {'σ':>8} {'CRLB':>8}"
+    if tru:
+        head += f" {'error':>8} {'err/σ':>6}"
+    lines += [head + "   [arcsec, rotation vector vs nominal]", "-" * len(head)]
+    for e in rows:
+        rel = rotvec_from_quat(compose(e.q, conj(e.q_nominal))) / ARCSEC
+        sig = e.sigma_arcsec
+        crlb = None if e.crlb is None else np.sqrt(np.diag(e.crlb)) / ARCSEC
+        t = tru.get(key_of.get(id(e), ""))
+        if t is None and tru and e in outcome.q_TA:
+            t = tru["q_TA"][outcome.q_TA.index(e)]
+        lines.append(e.name)
+        for k in range(3):
+            c_k = "-" if crlb is None else f"{crlb[k]:.3f}"
+            s = f"  {e.axes[k]:<42} {rel[k]:>10.3f} {sig[k]:>8.3f} {c_k:>8}"
+            if t is not None:
+                s += f" {t['error_arcsec'][k]:>8.3f} {t['error_over_sigma'][k]:>6.2f}"
+            lines.append(s)
+    r = outcome.ccd_roll
+    s = f"CCD roll θ (V vs S, drift): {r['theta_arcsec']:.3f} ± {r['sigma_arcsec']:.3f}"
+    s += f" (CRLB {r['crlb_arcsec']:.3f})"
+    if tru:
+        c = tru["ccd_roll"]
+        s += f"; true {c['theta_true_arcsec']:.3f}, error {c['error_arcsec']:.3f}"
+        s += f" ({c['error_over_sigma']:.2f} σ)"
+    lines += ["", s]
+    lines.append(f"  without the motion correction: {r['theta_uncorrected_arcsec']:.3f}")
+    lines.append("")
+    lines.append(f"{'stream':<28} {'in':>7} {'used':>7}  rejected by reason")
+    for stream, a in outcome.accounting.items():
+        rej = ", ".join(f"{k} {v}" for k, v in a["rejected"].items() if v)
+        lines.append(f"{stream:<28} {a['in']:>7} {a['used']:>7}  {rej or '-'}")
+    if outcome.heads_excluded:
+        lines.append("heads excluded: " + ", ".join(f"{p} ({r})" for p, r in outcome.heads_excluded))
+    if outcome.warnings:
+        lines += ["", "warnings:"] + [f"  - {w}" for w in outcome.warnings]
+    return "\n".join(lines)
+
+
+def format_demo(demo):
+    """``boresight demo``: estimated vs true rotations, errors against σ and the CRLB [arcsec]."""
+    outcome, info = demo
+    tru = outcome.truth
+    lines = [
+        f"boresight demo: paper-acac simulated (seed {'default' if info['seed'] is None else info['seed']})"
+        f" in {info['simulate_s']:.1f} s, calibrated in {info['calibrate_s']:.1f} s",
+        f"heads used {', '.join(map(str, outcome.heads_used))}"
+        + (
+            f"; excluded {', '.join(f'{p} ({r})' for p, r in outcome.heads_excluded)}"
+            if outcome.heads_excluded
+            else ""
+        )
+        + f"; transits identified {outcome.star_id['n_matched']} of {outcome.star_id['n_in']}",
+        "",
+        f"{'rotation / axis':<40} {'estimated':>10} {'true':>10} {'error':>8} {'σ':>8} {'CRLB':>8}"
+        f" {'err/σ':>6}",
+    ]
+    pairs = [
+        (outcome.q_VA_direct, tru["q_VA_direct"]),
+        (outcome.q_VA_windows, tru["q_VA_windows"]),
+        (outcome.q_SA, tru["q_SA"]),
+    ]
+    for e, t in pairs:
+        est = rotvec_from_quat(compose(e.q, conj(e.q_nominal))) / ARCSEC
+        true = rotvec_from_quat(compose(np.array(t["q_true"]), conj(e.q_nominal))) / ARCSEC
+        crlb = np.sqrt(np.diag(e.crlb)) / ARCSEC
+        lines.append(e.name)
+        for k in range(3):
+            lines.append(
+                f"  {e.axes[k]:<38} {est[k]:>10.3f} {true[k]:>10.3f} {t['error_arcsec'][k]:>8.3f}"
+                f" {e.sigma_arcsec[k]:>8.3f} {crlb[k]:>8.3f} {t['error_over_sigma'][k]:>6.2f}"
+            )
+    r, c = outcome.ccd_roll, tru["ccd_roll"]
+    lines.append(
+        f"{'CCD roll θ (V vs S, column drift)':<40} {r['theta_arcsec']:>10.3f}"
+        f" {c['theta_true_arcsec']:>10.3f} {c['error_arcsec']:>8.3f} {r['sigma_arcsec']:>8.3f}"
+        f" {r['crlb_arcsec']:>8.3f} {c['error_over_sigma']:>6.2f}"
+    )
+    w = tru["windows"]
+    lines += [
+        "",
+        f'q_VA tilt error {tru["q_VA"]["tilt_arcsec"]:.3f}", twist {tru["q_VA"]["twist_arcsec"]:.3f}";'
+        f' moving windows (n = {outcome.windows["n_stars"]}) vs truth: rms δφe {w["rms_tilt_arcsec"]:.3f}",'
+        f' rms δφx {w["rms_twist_arcsec"]:.3f}"',
+        "estimates: rotation vector relative to nominal; σ: reported 1σ; CRLB: Cramér-Rao bound for the same"
+        " geometry and noise",
+    ]
+    if outcome.warnings:
+        lines += ["", "warnings:"] + [f"  - {x}" for x in outcome.warnings]
+    return "\n".join(lines)

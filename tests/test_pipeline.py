@@ -1,0 +1,270 @@
+"""The calibration pipeline end to end (issue 5): ``calibrate_run``, the report directory, robustness.
+
+Fast tests run a SHORT scenario (200 s, one open-cover segment, synthetic faint stars to G = 11);
+the acceptance tests on the reference scenario ``paper-acac`` are marked slow.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from boresight import cli
+from boresight.attitude import compose, conj, rotvec_from_quat
+from boresight.constants import ARCSEC
+from boresight.errors import ParseError
+from boresight.io.run_writer import simulate_to_dir
+from boresight.pipeline import CalibrationOutcome, calibrate_run, read_config
+from boresight.simulation import load_scenario, parse_scenario
+
+SHORT = """
+[scenario]
+name = "short-test"
+seed = 5
+[scan]
+duration_s = 200.0
+reference_time_s = 100.0
+[cover]
+open_s = [[0.0, 200.0]]
+[catalog]
+faint_extension = true
+faint_mag_limit = 11.0
+"""
+
+NO_FIGURES = "[report]\nfigures = false\n"
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("short") / "run"
+    simulate_to_dir(parse_scenario(SHORT), d)
+    return d
+
+
+@pytest.fixture(scope="module")
+def no_fig_config(tmp_path_factory):
+    p = tmp_path_factory.mktemp("cfg") / "calib.toml"
+    p.write_text(NO_FIGURES)
+    return p
+
+
+def _copy_run(src, dst):
+    shutil.copytree(src, dst)
+    (dst / "truth.json").unlink()
+    return dst
+
+
+def _rewrite_rows(path, fn):
+    lines = path.read_text().splitlines(keepends=True)
+    k = next(i for i, s in enumerate(lines) if not s.startswith("#"))
+    header, cols, rows = lines[:k], lines[k], fn(lines[k + 1 :])
+    header = [f"# records: {len(rows)}\n" if h.startswith("# records:") else h for h in header]
+    path.write_text("".join(header) + cols + "".join(rows))
+
+
+def _err_sigma(outcome):
+    return np.array(outcome.truth["q_VA"]["error_over_sigma"])
+
+
+def test_end_to_end_short_scenario(short_run, tmp_path):
+    out = calibrate_run(short_run, tmp_path / "rep", truth_path=short_run / "truth.json")
+    assert isinstance(out, CalibrationOutcome)
+    for name in ("result.json", "alignment.apm", "residuals.csv", "index.html"):
+        assert (tmp_path / "rep" / name).is_file()
+    for fig in ("window_errors", "focal_plane_residuals", "head_availability", "ccd_trace_sky"):
+        assert (tmp_path / "rep" / "figures" / f"{fig}.png").is_file()
+    doc = json.loads((tmp_path / "rep" / "result.json").read_text())
+    assert doc["format"] == "boresight-result"
+    for stream, a in doc["accounting"].items():
+        assert a["in"] == a["used"] + sum(a["rejected"].values()), stream
+    # never-valid heads are excluded and reported, not a crash
+    assert out.heads_excluded
+    assert all(r == "never_valid" for _, r in out.heads_excluded)
+    assert np.all(np.abs(_err_sigma(out)) < 4.0)
+    e = out.q_VA
+    assert np.allclose(e.sigma_arcsec, np.sqrt(np.diag(e.crlb)) / ARCSEC, rtol=0.25)
+    assert "estimate" in (tmp_path / "rep" / "index.html").read_text()
+
+
+def test_truth_fields_only_with_truth(short_run, tmp_path, no_fig_config):
+    a = calibrate_run(short_run, tmp_path / "a", config=no_fig_config)
+    assert a.truth is None
+    doc = json.loads((tmp_path / "a" / "result.json").read_text())
+    assert "truth" not in doc
+    assert "truth" not in (tmp_path / "a" / "residuals.csv").read_text()
+
+
+def test_negating_half_the_tracker_quaternions_changes_nothing(short_run, tmp_path, no_fig_config):
+    run = _copy_run(short_run, tmp_path / "neg" / "run")
+
+    def negate(rows):
+        out = []
+        for k, r in enumerate(rows):
+            f = r.rstrip("\n").split(",")
+            if k % 2:
+                f[2:6] = [repr(-float(x)) for x in f[2:6]]
+            out.append(",".join(f) + "\n")
+        return out
+
+    _rewrite_rows(run / "star_trackers.csv", negate)
+    a = calibrate_run(short_run, tmp_path / "a", config=no_fig_config)
+    b = calibrate_run(run, tmp_path / "b", config=no_fig_config)
+    for x, y in ((a.q_VA, b.q_VA), (a.q_SA, b.q_SA), *zip(a.q_TA, b.q_TA, strict=True)):
+        assert np.linalg.norm(rotvec_from_quat(compose(x.q, conj(y.q)))) <= 1e-12
+
+
+def test_shuffled_rows_give_bit_identical_results(short_run, tmp_path, no_fig_config):
+    run = _copy_run(short_run, tmp_path / "shuf" / "run")
+    rng = np.random.default_rng(3)
+    for name in ("star_trackers.csv", "telescope_stars.csv"):
+        _rewrite_rows(run / name, lambda rows: [rows[i] for i in rng.permutation(len(rows))])
+    ref = _copy_run(short_run, tmp_path / "ref" / "run")
+    calibrate_run(ref, tmp_path / "ref" / "rep", config=no_fig_config)
+    calibrate_run(run, tmp_path / "shuf" / "rep", config=no_fig_config)
+    for name in ("result.json", "residuals.csv", "alignment.apm"):
+        assert (tmp_path / "ref" / "rep" / name).read_bytes() == (
+            tmp_path / "shuf" / "rep" / name
+        ).read_bytes()
+
+
+def test_bad_input_exits_2_naming_file_and_line(short_run, tmp_path, capsys):
+    run = _copy_run(short_run, tmp_path / "bad" / "run")
+    _rewrite_rows(run / "telescope_stars.csv", lambda rows: [rows[0], "1.0,0,abc,0.1,9.0\n", *rows[1:]])
+    assert cli.main(["calibrate", str(run), "-o", str(tmp_path / "rep"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "telescope_stars.csv:" in err[0]
+    assert "column_px" in err[0]
+
+
+def test_config_is_validated_with_file_line_and_key(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[windows]\nn_stars = 11\nsg_window = 10\n")
+    with pytest.raises(ParseError) as exc:
+        read_config(p)
+    assert exc.value.line == 3
+    assert exc.value.field == "windows.sg_window"
+    p.write_text("[star_id]\nalignment_sigma = 300.0\n")
+    with pytest.raises(ParseError, match="alignment_sigma_arcsec") as exc:
+        read_config(p)
+    assert exc.value.line == 2
+    p.write_text("[roll]\nmotion_correction = true\n[windows]\nn_stars = 7\n")
+    cfg = read_config(p)
+    assert cfg.roll_motion_correction
+    assert cfg.window_stars == 7
+
+
+def test_cli_calibrate_prints_summary(short_run, tmp_path, capsys, no_fig_config):
+    rc = cli.main(
+        [
+            "calibrate",
+            str(short_run),
+            "-o",
+            str(tmp_path / "rep"),
+            "--config",
+            str(no_fig_config),
+            "--truth",
+            str(short_run / "truth.json"),
+        ]
+    )
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert "q_VA (direct GLS, all transits)" in cap.out
+    assert "CRLB" in cap.out
+    assert "star_identification" in cap.out
+    assert "calibrate [" in cap.err
+
+
+# ------------------------------------------------------------------------------ reference acceptance
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref")
+    simulate_to_dir(load_scenario("paper-acac"), d / "run")
+    return d / "run", calibrate_run(d / "run", d / "rep", truth_path=d / "run" / "truth.json")
+
+
+@pytest.mark.slow
+def test_reference_acceptance(reference):
+    _, out = reference
+    z = _err_sigma(out)
+    assert np.all(np.abs(z) < 3.0), z
+    e = out.q_VA
+    ratio = e.sigma_arcsec / (np.sqrt(np.diag(e.crlb)) / ARCSEC)
+    assert np.all(np.abs(ratio - 1.0) < 0.25), ratio
+    assert np.all(e.sigma_arcsec[1:] < 0.5)  # tilts: tenths of an arcsec or better
+    assert abs(out.truth["ccd_roll"]["error_over_sigma"]) < 3.0
+    assert out.truth["star_id"]["n_misidentified"] == 0
+    assert (2, "never_valid") in out.heads_excluded  # ST3 is always on the Earth in paper-acac
+
+
+def _variant(extra, tmp_path, name):
+    text = load_scenario("paper-acac").text + "\n" + extra
+    d = tmp_path / name
+    simulate_to_dir(parse_scenario(text), d / "run")
+    return d / "run", calibrate_run(d / "run", d / "rep", truth_path=d / "run" / "truth.json")
+
+
+@pytest.mark.slow
+def test_head_dropping_out_mid_scan(tmp_path):
+    # ST2 (head 1) drops out inside the second open-cover segment: ST1 + ST4 are not both valid there
+    _, out = _variant("[[faults.dropout]]\nhead = 0\nstart_s = 470.0\nstop_s = 520.0\n", tmp_path, "drop")
+    assert out.accounting["star_trackers[0]"]["rejected"]["dropout"] == 400
+    assert out.accounting["star_identification"]["rejected"]["no_attitude"] > 0
+    assert np.all(np.abs(_err_sigma(out)) < 3.0)
+
+
+def _mask_records(run, bad):
+    """Mark the star-tracker records ``(t_s repr, tracker)`` in ``bad`` as dropouts (valid 0, flag 8)."""
+
+    def mask(rows):
+        out = []
+        for r in rows:
+            f = r.rstrip("\n").split(",")
+            if (repr(float(f[0])), f[1]) in bad:
+                f[6], f[7] = "0", "8"
+            out.append(",".join(f) + "\n")
+        return out
+
+    _rewrite_rows(run / "star_trackers.csv", mask)
+
+
+@pytest.mark.slow
+def test_injected_faults_are_reported_and_do_not_shift_q_VA(reference, tmp_path):
+    # 5 % tracker outliers (300") and 5 % of the registered stars removed from the catalog (their
+    # transits are then unidentifiable or would be misidentified). The shift is measured against the
+    # clean run given the same information (the same tracker records and transits left out): what
+    # remains is the effect of the faults themselves, not of the 5 % fewer measurements.
+    ref_run, clean = reference
+    faults = "outlier_fraction = 0.05\ncatalog_removed_fraction = 0.05\ncatalog_spurious_count = 200\n"
+    text = load_scenario("paper-acac").text.replace("[faults]\n", "[faults]\n" + faults)
+    d = tmp_path / "faults"
+    simulate_to_dir(parse_scenario(text), d / "run")
+    out = calibrate_run(d / "run", d / "rep", truth_path=d / "run" / "truth.json")
+    truth = json.loads((d / "run" / "truth.json").read_text())
+    bad = set()
+    for f in truth["faults"]:
+        if f["kind"] == "outlier":
+            bad |= {(repr(float(t)), str(k)) for t, k in zip(f["t_s"], f["tracker"], strict=True)}
+    acc = out.accounting
+    n_flagged = sum(acc[f"star_trackers[{p}]"]["rejected"]["outlier_rate"] for p in range(4))
+    n_flagged += acc["cluster_samples"]["rejected"]["fusion_chi2"]
+    assert n_flagged > 0.4 * len(bad)  # about half of the outliers fall on samples already invalid
+    # every transit of a removed star is rejected with a reason; nothing is misidentified
+    sid = out.star_id
+    assert sid["n_in"] - sid["n_matched"] == len(sid["rejections"]) > 0
+    assert out.truth["star_id"]["n_misidentified"] == 0
+    matched = _copy_run(ref_run, tmp_path / "matched" / "run")
+    _mask_records(matched, bad)
+    drop = {r["transit"] for r in sid["rejections"]}
+    _rewrite_rows(
+        matched / "telescope_stars.csv", lambda rows: [r for k, r in enumerate(rows) if k not in drop]
+    )
+    same_info = calibrate_run(matched, tmp_path / "matched" / "rep")
+    sigma = np.sqrt(np.diag(same_info.q_VA.cov))
+    shift = rotvec_from_quat(compose(out.q_VA.q, conj(same_info.q_VA.q)))
+    raw = rotvec_from_quat(compose(out.q_VA.q, conj(clean.q_VA.q)))
+    print(
+        f"q_VA shift / σ: vs same-information clean run {shift / sigma}, vs the full clean run {raw / sigma}"
+    )
+    assert np.all(np.abs(shift) < 0.1 * sigma), shift / sigma
