@@ -33,7 +33,7 @@ from ..errors import ConvergenceWarning, InputError
 from .cluster_attitude import _fusion_inputs, _gauss_newton, _head_weights, _skew
 from .head_samples import resample_heads
 
-__all__ = ["MountEstimate", "estimate_mounts", "estimate_mounts_gridded"]
+__all__ = ["MountEstimate", "estimate_mounts", "estimate_mounts_gridded", "head_groups"]
 
 _GN_MAX_ITER = 10
 _GN_TOL = 1e-13  # rad: a GN step below this is at rounding level for attitudes of order 1 rad
@@ -79,20 +79,12 @@ class MountEstimate:
     n_iter: int
 
 
-def _components(adj):
-    H = adj.shape[0]
-    label = -np.ones(H, int)
-    for s in range(H):
-        if label[s] >= 0:
-            continue
-        label[s] = s
-        stack = [s]
-        while stack:
-            p = stack.pop()
-            for q in np.flatnonzero(adj[p] & (label < 0)):
-                label[q] = s
-                stack.append(int(q))
-    return [np.flatnonzero(label == s).tolist() for s in np.unique(label)]
+def head_groups(adj):
+    """Connected groups of heads in a boolean overlap matrix (H, H), each sorted, ordered by first head."""
+    from scipy.sparse.csgraph import connected_components
+
+    n, labels = connected_components(np.asarray(adj, dtype=bool), directed=False)
+    return [np.flatnonzero(labels == k).tolist() for k in range(n)]
 
 
 def _gauge_jacobian(q_BA):
@@ -166,7 +158,7 @@ def estimate_mounts_gridded(
     cols = np.flatnonzero(v.sum(axis=0) >= 2)
     use = v[:, cols]
     n_overlap = use.astype(np.int64) @ use.T.astype(np.int64)
-    groups = _components(n_overlap > 0)
+    groups = head_groups(n_overlap > 0)
     if len(groups) > 1:
         raise InputError(
             "the heads' overlap graph is not connected: groups "

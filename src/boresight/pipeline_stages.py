@@ -1,0 +1,460 @@
+"""The stages 2-5 of the calibration pipeline on a read run (:mod:`boresight.pipeline`).
+
+Each stage is a plain function of the run data, the geometry and the config, returning a frozen
+result; :func:`boresight.pipeline.run_stages` chains them. Stage descriptions: :mod:`boresight.pipeline`.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+
+from .attitude import compose, conj, dcm_from_quat, rotate
+from .calibration.mounts import head_groups
+from .constants import ARCSEC, DEG
+from .errors import InputError
+
+__all__ = [
+    "FUSION_FALSE_ALARM",
+    "S_AXES",
+    "T_AXES",
+    "V_AXES",
+    "ClusterStage",
+    "RotationEstimate",
+    "matched_transits",
+    "nominal_geometry",
+    "q_TA_estimates",
+    "q_VA_nominal",
+    "stage_alignment",
+    "stage_cluster",
+    "stage_star_id",
+]
+
+FUSION_FALSE_ALARM = 1e-6
+"""False-alarm probability of the per-sample head-consistency test of the fusion."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RotationEstimate:
+    """One estimated fixed rotation ``q_XY`` with its covariance and bound (rad², X axes).
+
+    ``cov`` / ``crlb`` are of ``δθ = rotvec(compose(q_true, conj(q_est)))`` (``docs/conventions.md``);
+    ``crlb`` is None where no bound is computed.
+    """
+
+    name: str
+    frame: str
+    relative_to: str
+    q: np.ndarray
+    cov: np.ndarray
+    crlb: np.ndarray | None
+    q_nominal: np.ndarray
+    axes: tuple = ("x1", "x2", "x3")
+
+    @property
+    def sigma_arcsec(self):
+        return np.sqrt(np.diag(self.cov)) / ARCSEC
+
+
+V_AXES = ("v1 (roll about the line of sight)", "v2 (cross-scan tilt)", "v3 (along-scan tilt)")
+S_AXES = ("s1 (roll about the line of sight)", "s2", "s3")
+T_AXES = ("t1 (about the boresight)", "t2", "t3")
+
+
+# -------------------------------------------------------------------------------------------- stage 2
+def _long_segments(t, ok, max_gap, window):
+    """Mask of the ``ok`` samples that lie in runs (steps ≤ max_gap) of at least ``window`` samples."""
+    idx = np.flatnonzero(ok)
+    keep = np.zeros(t.size, dtype=bool)
+    if idx.size == 0:
+        return keep
+    breaks = np.flatnonzero(np.diff(t[idx]) > max_gap) + 1
+    for seg in np.split(idx, breaks):
+        if seg.size >= window:
+            keep[seg] = True
+    return keep
+
+
+@dataclasses.dataclass(frozen=True)
+class ClusterStage:
+    t: np.ndarray
+    used: tuple
+    excluded: tuple
+    mounts: object
+    fused: object
+    limited: object
+    model: object
+    model_limited: object
+    sigma_axes: np.ndarray
+    summary: dict
+    accounting: dict
+
+
+def stage_cluster(run, cfg, warnings):
+    """Stage 2: mounts, fusion (full and limited), the smoothed cluster attitude model."""
+    from .calibration import (
+        boresight_from_quat,
+        estimate_mounts_gridded,
+        fuse_boresights,
+        fuse_heads,
+        resample_heads,
+    )
+    from .calibration.attitude_errors import ClusterAttitudeModel
+
+    heads = run.star_trackers.heads
+    specs = [run.instrument.head(h.index) for h in heads]
+    have = [h for h in heads if np.any(h.use)]
+    if len(have) < 2:
+        raise InputError(
+            f"{run.star_trackers.path}: only {len(have)} head(s) with a usable sample; the cluster "
+            "attitude needs at least 2 heads valid at the same time"
+        )
+    t = np.unique(np.concatenate([h.t_s for h in have]))
+    q, v, _ = resample_heads(
+        [h.t_s for h in heads],
+        [h.q_TI for h in heads],
+        [h.use for h in heads],
+        t,
+        max_gap=cfg.cluster_max_gap_s,
+        max_rate=cfg.cluster_max_rate_deg_s * DEG,
+    )
+    vi = v.astype(np.int64)
+    overlap = vi @ vi.T
+    adj = (overlap > 0) & ~np.eye(len(heads), dtype=bool)
+    comps = [c for c in head_groups(adj) if len(c) >= 2]
+    if not comps:
+        raise InputError(f"{run.star_trackers.path}: no two heads are ever valid at the same time")
+    best = max(comps, key=lambda c: (len(c), int(np.sum(v[c].sum(axis=0) >= 2))))
+    used = tuple(heads[p].index for p in best)
+    excluded = []
+    for p, h in enumerate(heads):
+        if p in best:
+            continue
+        reason = "never_valid" if not np.any(h.use) else "no_overlap_with_used_heads"
+        excluded.append((h.index, reason))
+        warnings.append(
+            f"head {h.index} ({h.name}) excluded from the mount solve and the fusion:"
+            f" {reason.replace('_', ' ')};"
+            " A is the chordal mean of the used heads' body frames"
+        )
+    sel = list(best)
+    sc = np.array([specs[p].sigma_cross_arcsec for p in sel]) * ARCSEC
+    sr = np.array([specs[p].sigma_roll_arcsec for p in sel]) * ARCSEC
+    q_TB = np.array([specs[p].q_TB_nominal for p in sel])
+    from scipy.stats import chi2 as chi2_dist
+
+    # RELIABILITY 13/16: a sample whose heads disagree beyond χ²(3(n − 1)) at FUSION_FALSE_ALARM (an
+    # outlier the reader's spike test missed, e.g. next to a validity edge) is left out of the mount
+    # solve and the fusion, and counted; the mounts are then solved again without it
+    vs = v[sel]
+    bad_fit = np.zeros(t.size, dtype=bool)
+    for _ in range(3):
+        mounts = estimate_mounts_gridded(q[sel], vs, q_TB, sc, sr)
+        fused = fuse_heads(q[sel], vs, mounts.q_TA, sc, sr)
+        with np.errstate(invalid="ignore"):
+            limit = chi2_dist.isf(FUSION_FALSE_ALARM, np.maximum(fused.dof, 1))
+            new = fused.valid & (fused.dof > 0) & ~(fused.chi2 <= limit)
+        if not new.any():
+            break
+        bad_fit |= new
+        vs = vs & ~bad_fit[None]
+    u_I = boresight_from_quat(np.where(vs[..., None], q[sel], np.array([1.0, 0.0, 0.0, 0.0])))
+    limited = fuse_boresights(u_I, boresight_from_quat(mounts.q_TA), sc, vs, condition_warn=None)
+    window, order, gap = cfg.smoother_window, cfg.smoother_order, cfg.cluster_max_gap_s
+    ok = fused.valid
+    keep = _long_segments(t, ok, gap, window)
+    n_short = int(np.sum(ok & ~keep))
+    if not keep.any():
+        raise InputError(f"no stretch of ≥ {window} samples with ≥ 2 valid heads: the smoother cannot run")
+    model = ClusterAttitudeModel(
+        t[keep], fused.q_AI[keep], fused.cov[keep], window=window, order=order, max_gap=gap
+    )
+    keep_l = _long_segments(t, limited.valid, gap, window)
+    model_l = None
+    if keep_l.any():
+        model_l = ClusterAttitudeModel(
+            t[keep_l], limited.q_AI[keep_l], limited.cov[keep_l], window=window, order=order, max_gap=gap
+        )
+    sig = np.sqrt(np.median(np.diagonal(fused.cov[keep], axis1=1, axis2=2), axis=0))
+    both = fused.valid & limited.valid
+    from .attitude import rotvec_from_quat
+
+    d = rotvec_from_quat(compose(limited.q_AI[both], conj(fused.q_AI[both])))
+    sig_l = np.sqrt(np.median(np.diagonal(limited.cov[limited.valid], axis1=1, axis2=2), axis=0))
+    summary = {
+        "grid_samples": int(t.size),
+        "samples_fused": int(keep.sum()),
+        "heads_used": list(used),
+        "median_sigma_full_arcsec": (sig / ARCSEC).tolist(),
+        "median_sigma_limited_arcsec": (sig_l / ARCSEC).tolist(),
+        "limited_minus_full_rms_arcsec": (np.sqrt(np.mean(d**2, axis=0)) / ARCSEC).tolist()
+        if d.size
+        else None,
+        "fusion_chi2_per_dof": float(np.nansum(fused.chi2) / max(1, int(np.sum(fused.dof)))),
+        "mount_chi2_per_dof": float(mounts.chi2 / max(1, mounts.dof)),
+        "n_overlap": overlap.tolist(),
+        "smoother_window": window,
+        "smoother_order": order,
+    }
+    rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}
+    rejected["no_head"] -= int(np.sum(bad_fit & (fused.n_heads == 0)))
+    rejected["fusion_chi2"] = int(bad_fit.sum())
+    rejected["short_segment"] = n_short
+    acc = {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
+    if n_short:
+        warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
+    return ClusterStage(t, used, tuple(excluded), mounts, fused, limited, model, model_l, sig, summary, acc)
+
+
+# -------------------------------------------------------------------------------------------- stage 3
+def nominal_geometry(inst):
+    """The ground's :class:`~boresight.instruments.TelescopeGeometry` from ``instrument.toml``."""
+    from .instruments import Q_VS0, CentroidNoise, TelescopeGeometry
+
+    ts, n = inst.telescope, inst.telescope.noise
+    q_VS = np.asarray(ts.q_VS_nominal)
+    if min(np.linalg.norm(q_VS - Q_VS0), np.linalg.norm(q_VS + Q_VS0)) > 1e-9:
+        raise InputError(f"{inst.path}: q_VS_nominal {tuple(q_VS)} is not Q_VS0 = (0, 0, 1, 0); unsupported")
+    noise = CentroidNoise(
+        sigma_ref_arcsec=n.centroid_sigma_arcsec,
+        ref_magnitude=n.centroid_ref_mag,
+        sigma_floor_arcsec=n.centroid_floor_arcsec,
+        drift_sigma_ref_px=n.drift_sigma_px,
+        magnitude_sigma_mag=n.magnitude_sigma_mag,
+    )
+    return TelescopeGeometry(
+        focal_length_m=ts.focal_length_m,
+        pixel_pitch_m=ts.pixel_pitch_m,
+        chip_columns=tuple(ts.chip_columns),
+        chip_gap_m=ts.chip_gap_m,
+        tdi_stages=ts.tdi_stages,
+        scan_rate_rad_s=abs(inst.scan.rate_deg_s) * DEG,
+        line_period_s=ts.line_period_s,
+        readout_line_m=ts.readout_line_m,
+        magnitude_limit=ts.magnitude_limit,
+        distortion_k1=ts.distortion_k1,
+        noise=noise,
+    )
+
+
+def q_VA_nominal(inst):
+    """``Q_VS0 ∘ q_SB0`` (A = B nominally: the chordal mean of the nominal-mount body frames is B)."""
+    q = compose(np.asarray(inst.telescope.q_VS_nominal), np.asarray(inst.telescope.q_SB_nominal))
+    return q if q[0] >= 0 else -q
+
+
+def stage_star_id(run, geometry, cluster, cfg):
+    from .calibration.star_id import StarIdConfig, identify_stars
+
+    tel = run.telescope
+    sid_cfg = StarIdConfig(
+        search_sigmas=cfg.star_id_search_sigmas,
+        magnitude_gate_mag=cfg.star_id_magnitude_gate_mag,
+        band_mismatch_mag=cfg.star_id_band_mismatch_mag,
+        gate_probability=cfg.star_id_gate_probability,
+        likelihood_ratio_min=cfg.star_id_likelihood_ratio_min,
+        min_consensus=cfg.star_id_min_consensus,
+    )
+    import warnings as _w
+
+    with _w.catch_warnings():
+        _w.simplefilter("ignore")  # its warnings are in res.warnings, carried into the report
+        res = identify_stars(
+            tel.t_s,
+            tel.chip,
+            tel.column_px,
+            tel.mag,
+            geometry=geometry,
+            q_AI=cluster.model.q_AI,
+            attitude_sigma=cluster.sigma_axes,
+            q_VA_nominal=q_VA_nominal(run.instrument),
+            catalog=run.catalog,
+            epoch=run.epoch,
+            orbit=run.orbit,
+            alignment_sigma=cfg.star_id_alignment_sigma_arcsec * ARCSEC,
+            config=sid_cfg,
+        )
+    return res
+
+
+def matched_transits(run, geometry, res):
+    """Stage 4 input: :class:`~boresight.calibration.windows.MatchedTransits` of the matched rows."""
+    from .calibration.windows import MatchedTransits
+    from .instruments import ccd_from_pixel, direction_V_from_pixel
+
+    tel = run.telescope
+    m = np.flatnonzero(res.matched)
+    chip, col, mag = tel.chip[m], tel.column_px[m], tel.mag[m]
+    mag_s = np.where(np.isfinite(mag), mag, geometry.magnitude_limit)
+    return MatchedTransits(
+        t_s=tel.t_s[m],
+        u_V=direction_V_from_pixel(geometry, chip, col),
+        u_I=res.u_star_I[m],  # apparent at t_s: boresight.sky.apparent_directions_per_star
+        sigma=geometry.noise.sigma_rad(mag_s),
+        drift_px=tel.drift_px[m],
+        drift_sigma_px=geometry.noise.drift_sigma_px(mag_s),
+        x2_m=ccd_from_pixel(geometry, chip, col)[..., 0],
+        star_id=np.array([int(x) for x in res.catalog_id[m]], dtype=np.int64),
+        usable=True,
+    ), m
+
+
+# -------------------------------------------------------------------------------------------- stage 5
+def _rate_smoother(cluster, cfg, rate_hz):
+    from .smoothing import AttitudeSmoother
+
+    m = cluster.model
+    w = round(cfg.roll_rate_window_s * rate_hz) | 1
+    gap = cfg.cluster_max_gap_s
+    seg = np.split(np.arange(m.t.size), np.flatnonzero(np.diff(m.t) > gap) + 1)
+    w = max(m.window, min(w, min(s.size for s in seg) - (1 - min(s.size for s in seg) % 2)))
+    return AttitudeSmoother(m.t, m.smoother.q(m.t), window=w, order=cfg.smoother_order, max_gap=gap), w
+
+
+def stage_alignment(run, geometry, cluster, tr, cfg, warnings):
+    """Stage 4-5: windows, both alignment routes, CRLB, the CCD roll, q_SA, q_TA."""
+    from .calibration.alignment import (
+        alignment_from_windows,
+        ccd_roll_from_drift,
+        predict_motion_drift,
+        q_SA_from,
+        solve_alignment,
+    )
+    from .calibration.crlb import alignment_crlb, roll_crlb
+    from .calibration.windows import moving_windows, smooth_window_attitudes
+
+    model = cluster.model
+    q_nom = q_VA_nominal(run.instrument)
+    if len(tr) < 3:
+        raise InputError(f"only {len(tr)} identified transit(s): the alignment needs at least 3")
+    t0 = time.perf_counter()
+    wins = moving_windows(
+        tr,
+        model.q_AI,
+        cfg.window_stars,
+        max_gap_s=cfg.window_max_gap_s,
+        alpha=cfg.window_alpha,
+        condition_warn=None,
+    )
+    q_sm, n_unf = smooth_window_attitudes(
+        wins, window=cfg.window_sg_window, order=cfg.window_sg_order, max_gap_s=cfg.window_max_gap_s
+    )
+    t_win = time.perf_counter() - t0
+    errors = model.errors(tr.t_s)
+    direct = solve_alignment(tr, model, weighting="gls", n_iter=cfg.alignment_n_iter, errors=errors)
+    route = alignment_from_windows(wins, tr, model, errors=errors)
+    p_V = rotate(direct.q_VA, rotate(model.q_AI(tr.t_s), tr.u_I))
+    bound = alignment_crlb(p_V, tr.sigma, direct.q_VA, errors)
+    limited = None
+    if cluster.model_limited is not None:
+        try:
+            lim = solve_alignment(tr, cluster.model_limited, weighting="gls", n_iter=cfg.alignment_n_iter)
+            e_l = cluster.model_limited.errors(tr.t_s)
+            p_l = rotate(lim.q_VA, rotate(cluster.model_limited.q_AI(tr.t_s), tr.u_I))
+            b_l = alignment_crlb(p_l, tr.sigma, lim.q_VA, e_l)
+            limited = RotationEstimate(
+                "q_VA (limited cluster: boresights only)", "V", "A", lim.q_VA, lim.cov, b_l.cov, q_nom, V_AXES
+            )
+        except InputError as exc:  # a transit outside the limited case's segments
+            warnings.append(f"limited-case alignment not computed: {exc}")
+    # the CCD roll from the drift, with the drift of the residual attitude motion subtracted
+    x3_mid = geometry.readout_line_m - 0.5 * geometry.tdi_length_m
+    kw = {"tdi_stages": geometry.tdi_stages, "focal_length_m": geometry.focal_length_m, "x3_mid_m": x3_mid}
+    roll0 = ccd_roll_from_drift(tr, **kw)
+    roll, motion = roll0, None
+    rate_window = None
+    if cfg.roll_motion_correction:
+        rate_hz = 1.0 / float(np.median(np.diff(model.t)))
+        rs, rate_window = _rate_smoother(cluster, cfg, rate_hz)
+        omega_mean_A = np.mean(rs.omega(model.t), axis=0)
+        motion = predict_motion_drift(tr, geometry, direct.q_VA, rs.omega, omega_mean_A)
+        roll = ccd_roll_from_drift(tr, motion_drift_px=motion, **kw)
+    theta_crlb = roll_crlb(tr.x2_m, tr.drift_sigma_px, theta=roll.theta, **kw)
+    birge = float(np.sqrt(roll.chi2 / roll.dof)) if roll.dof > 0 else 1.0
+    sigma_formal = roll.sigma
+    if birge > 1.0:  # the drift scatters more than its noise model: widen σ, never narrow it
+        roll = dataclasses.replace(roll, sigma=roll.sigma * birge)
+    if birge > 1.5:
+        warnings.append(
+            f"CCD roll: drift χ²/dof = {birge**2:.2f} ({roll.dof} dof): the drift scatters {birge:.1f}x"
+            " its noise"
+            " model (unmodelled image motion from the residual attitude rate); σ_θ widened by that factor"
+        )
+    q_SA, cov_SA = q_SA_from(direct, roll)
+    C_SV = dcm_from_quat(roll.q_VS).T
+    crlb_SA = C_SV @ (bound.cov + np.diag([theta_crlb**2, 0.0, 0.0])) @ C_SV.T
+    q_SA_nom = np.asarray(run.instrument.telescope.q_SB_nominal)
+    est = {
+        "direct": RotationEstimate(
+            "q_VA (direct GLS, all transits)", "V", "A", direct.q_VA, direct.cov, bound.cov, q_nom, V_AXES
+        ),
+        "windows": RotationEstimate(
+            "q_VA (paper route: moving windows)", "V", "A", route.q_VA, route.cov, bound.cov, q_nom, V_AXES
+        ),
+        "limited": limited,
+        "q_SA": RotationEstimate(
+            "q_SA (telescope S vs cluster A)",
+            "S",
+            "A",
+            q_SA,
+            cov_SA,
+            crlb_SA,
+            q_SA_nom if q_SA_nom[0] >= 0 else -q_SA_nom,
+            S_AXES,
+        ),
+    }
+    roll_info = {
+        "theta_arcsec": roll.theta / ARCSEC,
+        "sigma_arcsec": roll.sigma / ARCSEC,
+        "sigma_formal_arcsec": sigma_formal / ARCSEC,
+        "birge_ratio": birge,
+        "crlb_arcsec": theta_crlb / ARCSEC,
+        "theta_uncorrected_arcsec": roll0.theta / ARCSEC,
+        "chi2_uncorrected": roll0.chi2,
+        "sigma_uncorrected_arcsec": roll0.sigma
+        * max(1.0, float(np.sqrt(roll0.chi2 / max(1, roll0.dof))))
+        / ARCSEC,
+        "motion_correction": bool(cfg.roll_motion_correction),
+        "rate_window_samples": rate_window,
+        "motion_drift_rms_px": None if motion is None else float(np.sqrt(np.mean(motion**2))),
+        "chi2": roll.chi2,
+        "dof": roll.dof,
+        "n_used": roll.n_used,
+    }
+    win_info = {
+        "n_stars": wins.n,
+        "n_windows": len(wins),
+        "n_valid": int(wins.valid.sum()),
+        "unusable": list(wins.unusable),
+        "flagged": list(wins.flagged),
+        "n_unfiltered": n_unf,
+        "alignment_chi2": route.chi2,
+        "direct_chi2": direct.chi2,
+        "direct_dof": direct.dof,
+        "cov_naive_windows_sigma_arcsec": (np.sqrt(np.diag(route.cov_naive)) / ARCSEC).tolist(),
+        "time_s": t_win,
+    }
+    return est, roll, roll_info, wins, q_sm, win_info
+
+
+def q_TA_estimates(cluster, inst):
+    out = []
+    for k, idx in enumerate(cluster.used):
+        q_TA = cluster.mounts.q_TA[k]
+        C_TA = dcm_from_quat(q_TA)
+        cov_T = C_TA @ cluster.mounts.cov[k] @ C_TA.T
+        q_nom = np.asarray(inst.head(idx).q_TB_nominal)
+        name = inst.head(idx).name
+        out.append(
+            RotationEstimate(
+                f"q_TA head {idx} ({name})",
+                f"T{idx + 1}",
+                "A",
+                q_TA,
+                cov_T,
+                cov_T,
+                q_nom if q_nom[0] >= 0 else -q_nom,
+                T_AXES,
+            )
+        )
+    return tuple(out)
