@@ -1,0 +1,289 @@
+"""A-posteriori telescope attitude q_VI(t) and rate ω(t) from the star trackers alone ([SB] Sec. 7).
+
+[SB] Sec. 7: once the alignment is calibrated, "the SC onboard equipment has the possibility for
+operative solution of tasks on a posteriori restore of actual the VRF attitude and its angular rate
+vector at any time moment ... when the measuring information only from the star tracker cluster is
+applied": QUEST processing of the cluster, Savitzky-Golay filtering, vector splines, and ω from the
+backward kinematic equation (4) applied to the spline derivative. Here:
+
+1. the heads onto the union of their time tags (:func:`~boresight.calibration.resample_heads`, no
+   interpolation across ``max_gap``, rate outliers flagged);
+2. the cluster attitude q_AI per sample from every valid head with its full 3x3 weight and its
+   **calibrated** mount q_TA (:func:`~boresight.calibration.fuse_heads`; the paper's QUEST on
+   boresights is the limited case, not used here), covariance ``P_j`` in A axes;
+3. the stretches of ≥ ``window`` fused samples (gaps > ``max_gap`` split them) smoothed by an
+   :class:`~boresight.smoothing.AttitudeSmoother` (SG on MRPs, cubic splines, Eq. (4) for ω_AI_A);
+4. ``q_VI(t) = compose(q_VA, q_AI(t))`` and ``ω_VI_V = C_VA ω_AI_A`` (V is fixed in A).
+
+Covariance of each sample (``docs/conventions.md``: ``δv = rotvec(compose(q_true, conj(q_est)))``, V
+axes). From ``C_VI = C_VA C_AI`` with small errors ``δva`` (q_VA, V axes) and ``δa`` (q_AI, A axes),
+``δv = δva + C_VA δa``, so
+
+    Cov(δv) = P_VA + C_VA P_a(t) C_VAᵀ,      P_a(t) = Σ_j h_j(t)² P_j                      (1)
+
+with ``h_j(t)`` the rows of the SG hat matrix (:mod:`boresight.calibration.attitude_errors`, Eq. (1)
+there: cubic-Lagrange weights between the SG outputs). ``δva`` and ``δa`` are independent when the
+imaging pass is not the calibration pass.
+
+Notes
+-----
+* Out of range: a time outside the fused data or in a gap is a
+  :class:`~boresight.errors.DataRangeError` unless ``extrapolate_s`` > 0 allows it within that many
+  seconds of a segment end (RELIABILITY 9). Extrapolated samples come from the smoother's spline; their
+  hat rows are the edge window's least-squares polynomial evaluated at the query (the spline through
+  the edge outputs reproduces that polynomial for ``order ≤ 3``), so P_a grows as the polynomial's
+  extrapolation variance. They are flagged in :attr:`Reconstruction.extrapolated`.
+* Not in the covariance: the mount errors of the heads (the calibrated q_VA is relative to the A
+  that those same mounts realise, so they cancel while the same heads are used, and do not when
+  a different subset is valid), slow tracker errors (thermo-elastic, field of view), time-tag
+  offsets and the error of ω (the rate has no covariance here; its error is measured in the tests).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float64, check_finite
+from ..attitude import compose, dcm_from_quat, rotate
+from ..constants import ARCSEC, DEG
+from ..errors import InputError
+from ..smoothing import AttitudeSmoother
+from ..smoothing.segments import check_extrapolate, locate, segment_slices
+from .attitude_errors import SmoothedAttitudeErrors, _local_hat, savgol_hat_rows
+from .cluster_attitude import fuse_heads
+from .head_samples import resample_heads
+
+__all__ = ["Reconstruction", "query_times", "reconstruct_attitude"]
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """Telescope attitude and rate at the query times (K samples).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+        Query times [s after the run epoch].
+    q_VI : ndarray, shape (K, 4)
+        Attitude of V relative to I (scalar first, passive), sign-continuous along time.
+    omega_VI_V : ndarray, shape (K, 3)
+        Angular velocity of V relative to I, V components [rad/s].
+    cov_V : ndarray, shape (K, 3, 3)
+        Covariance [rad²] of δv (V axes), Eq. (1) of the module.
+    cov_cluster_V : ndarray, shape (K, 3, 3)
+        Its cluster part ``C_VA P_a C_VAᵀ`` alone.
+    extrapolated : ndarray of bool, shape (K,)
+        Samples outside the fused data (within ``extrapolate_s``).
+    heads_used : tuple of int
+        Indices of the heads fused.
+    segments : tuple of (float, float)
+        First and last time [s] of each smoothed stretch of fused samples.
+    accounting : dict
+        ``{"in": grid samples, "used": smoothed samples, "rejected": {reason: n}}``.
+    fusion_chi2_per_dof : float
+        Σχ² / Σdof of the fusion (≈ 1 when the head noise and mounts are right).
+    """
+
+    t_s: np.ndarray
+    q_VI: np.ndarray
+    omega_VI_V: np.ndarray
+    cov_V: np.ndarray
+    cov_cluster_V: np.ndarray
+    extrapolated: np.ndarray
+    heads_used: tuple
+    segments: tuple
+    accounting: dict
+    fusion_chi2_per_dof: float
+
+    @property
+    def sigma_arcsec(self):
+        """1σ per V axis [arcsec], shape (K, 3)."""
+        return np.sqrt(np.clip(np.diagonal(self.cov_V, axis1=1, axis2=2), 0.0, None)) / ARCSEC
+
+
+def query_times(start_s=None, stop_s=None, step_s=None, times_s=None):
+    """Query times: either ``start + k·step`` for integer k up to ``stop`` (included), or a list.
+
+    Parameters
+    ----------
+    start_s, stop_s, step_s : float, optional
+        A regular grid (all three, ``step > 0``, ``stop ≥ start``); ``stop`` is included when it lies
+        on the grid to 1e-9 of a step. Built from integer k, never by a running sum (STYLE 5).
+    times_s : array_like, shape (K,), optional
+        Explicit times [s], strictly increasing.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+    """
+    grid = (start_s, stop_s, step_s)
+    if times_s is not None:
+        if any(g is not None for g in grid):
+            raise InputError("give either start/stop/step or a list of times, not both")
+        t = as_float64(times_s, "times_s")
+        if t.ndim != 1 or t.size == 0:
+            raise InputError(f"expected times_s of shape (K,), K >= 1, got {t.shape}")
+        check_finite(t, "times_s", components=0)
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise InputError(
+                f"times_s must be strictly increasing: entries {k} and {k + 1} ({t[k]!r}, {t[k + 1]!r})"
+            )
+        return t
+    if any(g is None for g in grid):
+        raise InputError("give start_s, stop_s and step_s together (or a list of times)")
+    start, stop, step = (float(g) for g in grid)
+    if not all(np.isfinite(g) for g in (start, stop, step)) or step <= 0 or stop < start:
+        raise InputError(f"expected finite start <= stop and step > 0 [s], got {start!r}, {stop!r}, {step!r}")
+    n = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if n > 10_000_000:
+        raise InputError(f"{n} query times requested (more than 10^7): use a larger step")
+    return start + np.arange(n) * step
+
+
+def _long_runs(t, ok, max_gap, window):
+    """Mask of the ``ok`` samples in runs (steps ≤ max_gap) of at least ``window`` samples."""
+    keep = np.zeros(t.size, dtype=bool)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return keep
+    for seg in np.split(idx, np.flatnonzero(np.diff(t[idx]) > max_gap) + 1):
+        if seg.size >= window:
+            keep[seg] = True
+    return keep
+
+
+def _cluster_cov(t, P, window, order, max_gap, tq, seg_of_query, slices, extrapolated):
+    """P_a (K, 3, 3) in A axes from the SG hat rows (extrapolated queries: the edge polynomial)."""
+    out = np.empty((tq.size, 3, 3))
+    inside = ~extrapolated
+    if inside.any():
+        H = savgol_hat_rows(t, window, order, tq[inside], max_gap=max_gap)
+        out[inside] = SmoothedAttitudeErrors(t_query=tq[inside], H=H, P=P).marginal_cov()
+    for k in np.flatnonzero(extrapolated):
+        sl = slices[seg_of_query[k]]
+        idx = (
+            np.arange(sl.start, sl.start + window)
+            if tq[k] < t[sl.start]
+            else np.arange(sl.stop - window, sl.stop)
+        )
+        h = _local_hat(t[idx][None, :], np.array([tq[k]]), order)[0]
+        out[k] = np.einsum("j,jab->ab", h**2, P[idx])
+    return out
+
+
+def reconstruct_attitude(
+    t_heads,
+    q_TI_heads,
+    valid_heads,
+    q_TA,
+    sigma_cross,
+    sigma_roll,
+    q_VA,
+    cov_VA,
+    t_query,
+    *,
+    head_ids=None,
+    extrapolate_s=0.0,
+    max_gap=1.0,
+    max_rate=1.0 * DEG,
+    window=121,
+    order=3,
+    default_step_s=1.0,
+):
+    """Telescope attitude q_VI(t), rate ω_VI_V(t) and a 3x3 covariance per sample (module docstring).
+
+    Parameters
+    ----------
+    t_heads, q_TI_heads, valid_heads : sequences of length H
+        Per head: time tags [s] (K_p,), reported q_{T_p I} (K_p, 4), usable flags (K_p,).
+    q_TA : array_like, shape (H, 4)
+        Calibrated mount of each head relative to the cluster frame A.
+    sigma_cross, sigma_roll : float or array_like, shape (H,)
+        Head noise 1σ [rad] about the cross-boresight axes and about the boresight.
+    q_VA : array_like, shape (4,)
+        Calibrated alignment of the CCD frame V relative to A.
+    cov_VA : array_like, shape (3, 3)
+        Its covariance [rad²], V axes.
+    t_query : array_like, shape (K,), or None
+        Requested times [s] (:func:`query_times`). None: every smoothed stretch of data on its own
+        grid ``first + k·default_step_s`` (gaps skipped).
+    head_ids : sequence of int, optional
+        Head indices for the report (default 0..H-1).
+    extrapolate_s : float
+        How far [s] beyond the fused data a query may lie (default 0: none; RELIABILITY 9).
+    max_gap : float
+        Largest tracker step [s] interpolated across; larger steps split the data (default 1 s).
+    max_rate : float
+        Head samples implying a faster turn [rad/s] are outliers (default 1°/s).
+    window, order : int
+        Savitzky-Golay window [samples, odd] and degree of the cluster smoother (the calibration's).
+
+    Returns
+    -------
+    Reconstruction
+
+    Raises
+    ------
+    DataRangeError
+        A query outside the fused data or in a gap, beyond ``extrapolate_s``.
+    InputError
+        Bad shapes or values; fewer than two heads; no stretch of ``window`` fused samples.
+    """
+    H = len(t_heads)
+    ids = tuple(range(H)) if head_ids is None else tuple(int(i) for i in head_ids)
+    if H < 2 or len(ids) != H:
+        raise InputError(f"expected at least 2 heads (and one id per head), got {H} heads, {len(ids)} ids")
+    q_TA = as_float64(q_TA, "q_TA", (4,))
+    if q_TA.shape != (H, 4):
+        raise InputError(f"expected q_TA of shape ({H}, 4), got {q_TA.shape}")
+    q_VA = as_float64(q_VA, "q_VA", (4,))
+    cov_VA = as_float64(cov_VA, "cov_VA", (3, 3))
+    if q_VA.shape != (4,) or cov_VA.shape != (3, 3):
+        raise InputError(
+            f"expected q_VA of shape (4,) and cov_VA of shape (3, 3), got {q_VA.shape}, {cov_VA.shape}"
+        )
+    check_finite(cov_VA.reshape(1, 9), "cov_VA")
+    tq = None if t_query is None else query_times(times_s=t_query)
+    extrapolate_s = check_extrapolate(extrapolate_s)
+    have = [p for p in range(H) if np.any(np.asarray(valid_heads[p], dtype=bool))]
+    if len(have) < 2:
+        raise InputError(f"only {len(have)} head(s) with a usable sample: the cluster attitude needs two")
+    t = np.unique(np.concatenate([np.asarray(t_heads[p], dtype=np.float64) for p in have]))
+    q, v, _ = resample_heads(t_heads, q_TI_heads, valid_heads, t, max_gap=max_gap, max_rate=max_rate)
+    fused = fuse_heads(q, v, q_TA, sigma_cross, sigma_roll)
+    keep = _long_runs(t, fused.valid, max_gap, window)
+    if not keep.any():
+        raise InputError(f"no stretch of >= {window} samples with >= 2 valid heads: the smoother cannot run")
+    tk, P = t[keep], fused.cov[keep]
+    smoother = AttitudeSmoother(
+        tk, fused.q_AI[keep], window=window, order=order, max_gap=max_gap, extrapolate_s=extrapolate_s
+    )
+    slices = segment_slices(tk, max_gap)
+    starts = np.array([tk[s.start] for s in slices])
+    ends = np.array([tk[s.stop - 1] for s in slices])
+    if tq is None:
+        tq = np.concatenate([query_times(a, b, default_step_s) for a, b in zip(starts, ends, strict=True)])
+    seg = locate(tq, starts, ends, extrapolate_s)  # DataRangeError outside / in gaps
+    extrapolated = (tq < starts[seg]) | (tq > ends[seg])
+    q_AI = smoother.q(tq)
+    omega_AI_A = smoother.omega(tq)  # [SB] Eq. (4), backward
+    P_a = _cluster_cov(tk, P, window, order, max_gap, tq, seg, slices, extrapolated)
+    C_VA = dcm_from_quat(q_VA)
+    cov_cluster = C_VA @ P_a @ C_VA.T
+    cov_V = cov_VA[None] + cov_cluster
+    cov_V = 0.5 * (cov_V + np.swapaxes(cov_V, 1, 2))
+    rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}
+    rejected["short_segment"] = int(np.sum(fused.valid & ~keep))
+    return Reconstruction(
+        t_s=tq,
+        q_VI=compose(q_VA, q_AI),
+        omega_VI_V=rotate(q_VA, omega_AI_A),
+        cov_V=cov_V,
+        cov_cluster_V=cov_cluster,
+        extrapolated=extrapolated,
+        heads_used=tuple(ids[p] for p in range(H) if np.any(fused.used[p])),
+        segments=tuple((float(a), float(b)) for a, b in zip(starts, ends, strict=True)),
+        accounting={"in": int(t.size), "used": int(keep.sum()), "rejected": rejected},
+        fusion_chi2_per_dof=float(np.nansum(fused.chi2) / max(1, int(np.sum(fused.dof)))),
+    )

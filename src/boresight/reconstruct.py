@@ -1,0 +1,368 @@
+"""``boresight reconstruct``: telescope attitude from the star trackers and a calibration ([SB] Sec. 7).
+
+:func:`reconstruct_run` reads a run directory's ``instrument.toml`` and ``star_trackers.csv``
+(``docs/formats.md``; the telescope, orbit and catalog files are not needed) and a calibration report
+directory (``alignment.apm``: q_VA and each head's q_TA with covariances; ``result.json``, when
+present, for the cluster settings the calibration used), runs
+:func:`boresight.calibration.reconstruction.reconstruct_attitude` at the requested times and writes
+
+* ``OUT`` — a CCSDS AEM 2.0 (KVN), one segment ``GCRF`` → ``TELESCOPE_CCD_V``,
+  ``ATTITUDE_TYPE = QUATERNION/ANGVEL``, ``ANGVEL_FRAME = TELESCOPE_CCD_V`` (ω_VI_V in deg/s), epochs in
+  the run's time scale (:mod:`boresight.io.aem`);
+* ``OUT`` with the suffix ``.csv`` — format ``boresight-attitude-csv`` version 1: a ``#`` header (format,
+  version, time scale, epoch, frames, quaternion convention, covariance convention, records), then
+  ``t_s,q0,q1,q2,q3,omega_v1_rad_s,omega_v2_rad_s,omega_v3_rad_s,sigma_v1_arcsec,sigma_v2_arcsec,
+  sigma_v3_arcsec,cov_11_rad2,cov_12_rad2,cov_13_rad2,cov_22_rad2,cov_23_rad2,cov_33_rad2,extrapolated``
+  (the 3x3 covariance of ``δv = rotvec(compose(q_true, conj(q_est)))`` in V axes; ``extrapolated`` 0/1).
+
+Both files are written atomically, numbers with ``repr``; nothing reads the clock (``CREATION_DATE``
+defaults to the run epoch's date and time), so the same inputs give the same bytes.
+
+Times: ``start_s/stop_s/step_s`` (``start + k·step``, stop included), an explicit list (``times``), or
+by default every smoothed stretch of tracker data at 1 s. A time outside the data or in a gap is a
+:class:`~boresight.errors.DataRangeError` unless ``extrapolate_s`` allows it. A ``--times FILE`` is a
+CSV with optional ``# epoch: ...`` / ``# time_scale: ...`` header lines (checked against the run),
+the column line ``t_s`` and one strictly increasing time per line.
+"""
+
+import dataclasses
+import json
+import pathlib
+
+import numpy as np
+
+from .constants import ARCSEC
+from .errors import InputError, ParseError
+
+__all__ = ["ReconstructionOutcome", "add_reconstruct_parser", "read_times_file", "reconstruct_run"]
+
+CSV_FORMAT = "boresight-attitude-csv"
+CSV_COLUMNS = (
+    "t_s", "q0", "q1", "q2", "q3", "omega_v1_rad_s", "omega_v2_rad_s", "omega_v3_rad_s",
+    "sigma_v1_arcsec", "sigma_v2_arcsec", "sigma_v3_arcsec",
+    "cov_11_rad2", "cov_12_rad2", "cov_13_rad2", "cov_22_rad2", "cov_23_rad2", "cov_33_rad2", "extrapolated",
+)  # fmt: skip
+_COV_IJ = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+@dataclasses.dataclass(frozen=True)
+class ReconstructionOutcome:
+    """What :func:`reconstruct_run` computed and wrote.
+
+    Attributes
+    ----------
+    reconstruction : boresight.calibration.reconstruction.Reconstruction
+    heads_excluded : tuple of (int, str)
+        Heads of the run not fused, with the reason (``no_calibrated_mount``, ``never_valid``).
+    settings : dict
+        Cluster settings used (``max_gap_s``, ``max_rate_deg_s``, ``smoother_window``, ``smoother_order``)
+        and where they came from.
+    aem_path, csv_path : str
+    """
+
+    reconstruction: object
+    heads_excluded: tuple
+    settings: dict
+    aem_path: str
+    csv_path: str
+
+
+def _calibration(report_dir):
+    """q_VA, its covariance, ``{head index: q_TA}`` and the cluster settings of a report directory."""
+    from .io.apm import read_apm
+    from .pipeline_config import CalibrationConfig
+
+    report = pathlib.Path(report_dir)
+    apm_path = report / "alignment.apm"
+    if not apm_path.is_file():
+        raise ParseError("missing alignment.apm (the calibration report's fixed rotations)", path=apm_path)
+    apm = read_apm(apm_path)
+    try:
+        va = apm.rotation("V", "A")
+    except KeyError:
+        raise ParseError("no q_VA block (REF_FRAME_A = STARTRACKER_CLUSTER_A, REF_FRAME_B = "
+                         "TELESCOPE_CCD_V)", path=apm_path, field="QUAT_START") from None  # fmt: skip
+    if va.cov_rad2 is None:
+        raise ParseError("the q_VA block has no covariance (boresight: covariance_rad2_row* comments)",
+                         path=apm_path, field="covariance_rad2_row1")  # fmt: skip
+    q_TA = {
+        int(r.frame[1:]) - 1: np.array(r.q)
+        for r in apm.rotations
+        if r.frame.startswith("T") and r.relative_to == "A"
+    }
+    d = CalibrationConfig()
+    settings = {
+        "max_gap_s": d.cluster_max_gap_s,
+        "max_rate_deg_s": d.cluster_max_rate_deg_s,
+        "smoother_window": d.smoother_window,
+        "smoother_order": d.smoother_order,
+        "source": "defaults (no result.json)",
+    }
+    res_path = report / "result.json"
+    if res_path.is_file():
+        try:
+            doc = json.loads(res_path.read_text(encoding="utf-8"))
+            cl = doc["config"]["cluster"]
+            settings.update(
+                {k: cl[k] for k in ("max_gap_s", "max_rate_deg_s", "smoother_window", "smoother_order")}
+            )
+        except OSError as exc:
+            raise ParseError(f"cannot read: {exc.strerror or exc}", path=res_path) from None
+        except json.JSONDecodeError as exc:
+            raise ParseError(f"not valid JSON: {exc.msg}", path=res_path, line=exc.lineno) from None
+        except (KeyError, TypeError):
+            raise ParseError("expected config.cluster with max_gap_s, max_rate_deg_s, smoother_window, "
+                             "smoother_order", path=res_path, field="config.cluster") from None  # fmt: skip
+        settings["source"] = str(res_path)
+    return np.array(va.q), np.array(va.cov_rad2), q_TA, settings
+
+
+def read_times_file(path, epoch=None, time_scale=None):
+    """Query times [s] from a times CSV (module docstring); ParseError naming file, line and field."""
+    from .frames._parsing import check_increasing
+    from .frames.time import Epoch
+    from .io._lexing import check_columns, parse_header, parse_records, read_text_lines
+
+    path = pathlib.Path(path)
+    lines = read_text_lines(path)
+    header, k = parse_header(path, lines, ("epoch", "time_scale"), ())
+    check_columns(path, k + 1, lines[k], ("t_s",))
+    if time_scale is not None and "time_scale" in header.values:
+        header.require("time_scale", (time_scale,))
+    if epoch is not None and "epoch" in header.values:
+        try:
+            other = Epoch.from_iso(header.values["epoch"], header.values.get("time_scale", epoch.scale))
+        except InputError as exc:
+            raise header.error("epoch", str(exc)) from None
+        if abs(epoch.seconds_until(other)) > 1e-6:
+            raise header.error(
+                "epoch", f"not the run's epoch {epoch.iso(9)}: the times would count from another origin"
+            )
+    floats, _, line_no = parse_records(path, lines, k + 1, ("t_s",), "f")
+    if floats.shape[0] == 0:
+        raise ParseError("no times after the column line", path=path, line=k + 1, field="t_s")
+    t = floats[:, 0]
+    bad = ~np.isfinite(t) | (np.abs(t) > 1e11)
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise ParseError("time out of range (|t_s| <= 1e11)", path=path, line=int(line_no[j]), field="t_s")
+    check_increasing(t, line_no, path)
+    return t
+
+
+def _output_paths(out_path):
+    out = pathlib.Path(out_path)
+    aem = out if out.suffix else out.with_suffix(".aem")
+    return aem, aem.with_suffix(".csv")
+
+
+def _csv_text(rec, epoch_text, time_scale):
+    n = rec.t_s.size
+    head = [
+        f"# format: {CSV_FORMAT}",
+        "# format_version: 1",
+        f"# time_scale: {time_scale}",
+        f"# epoch: {epoch_text}",
+        "# frames: V = CCD frame (v1 = -s1), I = GCRS axes; omega_VI_V in V axes",
+        "# quaternion: scalar-first, passive, q_VI: v_V = C(q) v_I",
+        "# covariance: of rotvec(compose(q_true, conj(q_est))) in V axes [rad^2]",
+        f"# records: {n}",
+        ",".join(CSV_COLUMNS),
+    ]
+    sig = rec.sigma_arcsec
+    cols = [rec.t_s[:, None], rec.q_VI, rec.omega_VI_V, sig] + [
+        rec.cov_V[:, i, j][:, None] for i, j in _COV_IJ
+    ]
+    vals = np.concatenate(cols, axis=1)
+    body = [
+        ",".join(repr(float(x)) for x in row) + f",{int(e)}"
+        for row, e in zip(vals, rec.extrapolated, strict=True)
+    ]
+    return "\n".join(head + body) + "\n"
+
+
+def reconstruct_run(
+    run_dir,
+    calibration_dir,
+    out_path,
+    *,
+    times=None,
+    start_s=None,
+    stop_s=None,
+    step_s=None,
+    extrapolate_s=0.0,
+    creation_date=None,
+):
+    """Reconstruct q_VI(t), ω_VI_V(t) and their covariance; write the AEM and the CSV (module docstring).
+
+    Parameters
+    ----------
+    run_dir : path-like
+        Run directory (``instrument.toml``, ``star_trackers.csv``).
+    calibration_dir : path-like
+        Calibration report directory (``alignment.apm``, optionally ``result.json``).
+    out_path : path-like
+        The AEM to write (``.aem`` added when there is no suffix); the CSV goes beside it.
+    times : array_like, optional
+        Explicit query times [s after the run epoch]; or ``start_s``, ``stop_s``, ``step_s``; default
+        every smoothed stretch of data at 1 s.
+    extrapolate_s : float
+        How far [s] beyond the data a time may lie (default 0: refused).
+    creation_date : str, optional
+        ``CREATION_DATE`` of the AEM (default: the run epoch to the second).
+
+    Returns
+    -------
+    ReconstructionOutcome
+
+    Raises
+    ------
+    ParseError
+        A missing, malformed or inconsistent input file.
+    DataRangeError
+        A time outside the data or in a gap (beyond ``extrapolate_s``).
+    InputError
+        Other unusable input (fewer than two calibrated heads with data ...).
+    """
+    from ._atomic import write_text_atomic
+    from .calibration.reconstruction import query_times, reconstruct_attitude
+    from .constants import DEG
+    from .io.aem import AemSegment, AttitudeEphemerisMessage, aem_text
+    from .io.readers import read_instrument, read_star_trackers
+
+    run = pathlib.Path(run_dir)
+    if not run.is_dir():
+        raise ParseError("not a run directory", path=run)
+    inst = read_instrument(run / "instrument.toml")
+    st = read_star_trackers(run / "star_trackers.csv", sort=True, dedupe=True, instrument=inst)
+    q_VA, cov_VA, q_TA, settings = _calibration(calibration_dir)
+    use, excluded = [], []
+    for h in st.heads:
+        if h.index not in q_TA:
+            excluded.append((h.index, "no_calibrated_mount"))
+        elif not np.any(h.use):
+            excluded.append((h.index, "never_valid"))
+        else:
+            use.append(h)
+    if len(use) < 2:
+        raise InputError(
+            f"{len(use)} head(s) with data and a calibrated mount (excluded: {excluded}); the cluster "
+            "attitude needs two"
+        )
+    t_query = None
+    if times is not None or start_s is not None or stop_s is not None or step_s is not None:
+        t_query = query_times(start_s, stop_s, step_s, times)
+    specs = [inst.head(h.index) for h in use]
+    rec = reconstruct_attitude(
+        [h.t_s for h in use],
+        [h.q_TI for h in use],
+        [h.use for h in use],
+        np.array([q_TA[h.index] for h in use]),
+        np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC,
+        np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC,
+        q_VA,
+        cov_VA,
+        t_query,
+        head_ids=[h.index for h in use],
+        extrapolate_s=extrapolate_s,
+        max_gap=settings["max_gap_s"],
+        max_rate=settings["max_rate_deg_s"] * DEG,
+        window=int(settings["smoother_window"]),
+        order=int(settings["smoother_order"]),
+    )
+    epoch_text = st.header["epoch"]
+    t_ref = epoch_text.rstrip("Z")
+    n_ext = int(rec.extrapolated.sum())
+    comments = [f"q_VI from star trackers {list(rec.heads_used)} with the calibrated q_VA and q_TA"]
+    comments.append("per-sample 3x3 covariance (V axes) in the CSV beside this file")
+    if n_ext:
+        comments.append(f"{n_ext} sample(s) extrapolated beyond the tracker data (bound {extrapolate_s} s)")
+    seg = AemSegment(
+        ref_frame_a="GCRF",
+        ref_frame_b="TELESCOPE_CCD_V",
+        time_system=inst.time_scale,
+        t_ref=t_ref,
+        t_s=rec.t_s,
+        q=rec.q_VI,
+        attitude_type="QUATERNION/ANGVEL",
+        angvel_deg_s=rec.omega_VI_V / DEG,
+        angvel_frame="TELESCOPE_CCD_V",
+        comments=tuple(comments),
+    )
+    msg = AttitudeEphemerisMessage(
+        creation_date=creation_date or t_ref.split(".")[0],
+        segments=(seg,),
+        comments=("boresight reconstruct: telescope CCD frame attitude and rate",),
+    )
+    aem_path, csv_path = _output_paths(out_path)
+    write_text_atomic(aem_path, aem_text(msg))
+    write_text_atomic(csv_path, _csv_text(rec, epoch_text, inst.time_scale))
+    return ReconstructionOutcome(rec, tuple(excluded), settings, str(aem_path), str(csv_path))
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+def _cli(args):
+    grid = (args.start, args.stop, args.step)
+    if args.times is not None and any(g is not None for g in grid):
+        raise InputError("give either --start/--stop/--step or --times FILE, not both")
+    if args.times is None and any(g is not None for g in grid) and not all(g is not None for g in grid):
+        raise InputError("--start, --stop and --step go together")
+    times = None
+    if args.times is not None:
+        from .io.readers import read_instrument
+
+        inst = read_instrument(pathlib.Path(args.run_dir) / "instrument.toml")
+        times = read_times_file(args.times, inst.epoch, inst.time_scale)
+    out = reconstruct_run(
+        args.run_dir,
+        args.calibration,
+        args.output,
+        times=times,
+        start_s=args.start,
+        stop_s=args.stop,
+        step_s=args.step,
+        extrapolate_s=args.extrapolate_s,
+        creation_date=args.creation_date,
+    )
+    rec = out.reconstruction
+    sig = np.median(rec.sigma_arcsec, axis=0)
+    print(
+        f"reconstructed {rec.t_s.size} samples, t = {float(rec.t_s[0])!r} .. {float(rec.t_s[-1])!r} s,"
+        f" heads {list(rec.heads_used)}"
+    )
+    print(f"median 1-sigma (v1 roll, v2, v3) = {sig[0]:.3f}, {sig[1]:.3f}, {sig[2]:.3f} arcsec")
+    if rec.extrapolated.any():
+        print(f"{int(rec.extrapolated.sum())} sample(s) extrapolated (bound {args.extrapolate_s} s)")
+    for p, reason in out.heads_excluded:
+        print(f"head {p} not used: {reason.replace('_', ' ')}")
+    print(f"wrote {out.aem_path} and {out.csv_path}")
+    return 0
+
+
+def add_reconstruct_parser(sub):
+    """Add ``boresight reconstruct RUN_DIR --calibration REPORT_DIR -o OUT [...]`` to the CLI subparsers."""
+    p = sub.add_parser(
+        "reconstruct",
+        help="telescope attitude q_VI(t) and rate from the star trackers and a calibration (CCSDS AEM + CSV)",
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (instrument.toml, star_trackers.csv)")
+    p.add_argument("--calibration", metavar="REPORT_DIR", required=True, help="report of boresight calibrate")
+    p.add_argument(
+        "-o", "--output", metavar="OUT", required=True, help="AEM to write; the CSV goes beside it"
+    )
+    p.add_argument("--start", type=float, metavar="T", help="first time [s after the run epoch]")
+    p.add_argument("--stop", type=float, metavar="T", help="last time [s] (included when on the grid)")
+    p.add_argument("--step", type=float, metavar="S", help="time step [s]")
+    p.add_argument("--times", metavar="FILE", help="CSV of times (column t_s) instead of a grid")
+    p.add_argument(
+        "--extrapolate-s",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="allow times up to S seconds beyond the tracker data (default 0: refused)",
+    )
+    p.add_argument(
+        "--creation-date", metavar="YYYY-MM-DDThh:mm:ss", help="AEM CREATION_DATE (default: run epoch)"
+    )
+    p.set_defaults(func=_cli)
+    return p

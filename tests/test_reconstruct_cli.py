@@ -1,0 +1,127 @@
+"""``boresight reconstruct`` end to end: simulate, calibrate, reconstruct; the AEM and CSV it writes.
+
+The AEM is read back by our strict reader and by ccsds-ndm-py; the CSV agrees with it sample by
+sample; reruns are byte-identical; times out of range, a bad argument set or a missing calibration
+file give exit status 2 with the error on stderr and leave no output behind.
+"""
+
+import numpy as np
+import pytest
+
+from boresight.cli import main
+from boresight.constants import ARCSEC, DEG
+from boresight.io.aem import aem_frame_code, read_aem
+from boresight.io.run_writer import simulate_to_dir
+from boresight.pipeline import calibrate_run
+from boresight.reconstruct import CSV_COLUMNS, read_times_file, reconstruct_run
+from boresight.simulation import parse_scenario
+from tests.calibration.test_reconstruction import SCENARIO
+
+
+@pytest.fixture(scope="module")
+def run_and_cal(tmp_path_factory):
+    base = tmp_path_factory.mktemp("recon_cli")
+    run, cal = base / "run", base / "cal"
+    simulate_to_dir(parse_scenario(SCENARIO), run, seed=3)
+    calibrate_run(run, cal)
+    return run, cal
+
+
+def _read_csv(path):
+    lines = path.read_text().splitlines()
+    header = [ln for ln in lines if ln.startswith("#")]
+    cols = lines[len(header)].split(",")
+    data = np.array([[float(x) for x in ln.split(",")] for ln in lines[len(header) + 1 :]])
+    return header, cols, data
+
+
+def test_cli_writes_an_aem_and_a_csv_that_agree(run_and_cal, tmp_path, capsys):
+    run, cal = run_and_cal
+    out = tmp_path / "q_VI.aem"
+    argv = ["reconstruct", str(run), "--calibration", str(cal), "-o", str(out)]
+    assert main([*argv, "--start", "10", "--stop", "50", "--step", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "reconstructed 81 samples" in text
+    msg = read_aem(out)
+    (seg,) = msg.segments
+    assert (aem_frame_code(seg.ref_frame_a), aem_frame_code(seg.ref_frame_b)) == ("I", "V")
+    assert seg.attitude_type == "QUATERNION/ANGVEL"
+    assert seg.angvel_frame == "TELESCOPE_CCD_V"
+    assert seg.time_system == "UTC"
+    assert seg.t_ref == "2026-03-20T00:00:00.000000000"
+    assert seg.t_s.tolist() == (10.0 + 0.5 * np.arange(81)).tolist()
+    header, cols, data = _read_csv(out.with_suffix(".csv"))
+    assert tuple(cols) == CSV_COLUMNS
+    assert "# format: boresight-attitude-csv" in header
+    assert np.array_equal(data[:, 0], seg.t_s)
+    assert np.array_equal(data[:, 1:5], seg.q)
+    assert np.allclose(data[:, 5:8], seg.angvel_deg_s * DEG, rtol=1e-15, atol=0)
+    cov = data[:, 11:17]
+    sig = np.sqrt(cov[:, [0, 3, 5]]) / ARCSEC
+    assert np.allclose(data[:, 8:11], sig, rtol=1e-14, atol=0)
+    assert np.all(data[:, 17] == 0)
+    # the same inputs give the same bytes
+    first = out.read_bytes(), out.with_suffix(".csv").read_bytes()
+    assert main([*argv, "--start", "10", "--stop", "50", "--step", "0.5"]) == 0
+    assert (out.read_bytes(), out.with_suffix(".csv").read_bytes()) == first
+
+
+def test_ccsds_ndm_reads_the_product(run_and_cal, tmp_path):
+    ccsds_ndm = pytest.importorskip("ccsds_ndm")
+    run, cal = run_and_cal
+    res = reconstruct_run(run, cal, tmp_path / "p.aem", start_s=70.0, stop_s=71.0, step_s=0.1)
+    theirs = ccsds_ndm.Aem.from_file(res.aem_path)
+    theirs.validate()
+    vals = theirs.segments[0].data.attitude_states_numpy
+    rec = res.reconstruction
+    assert np.array_equal(vals[:, 3], rec.q_VI[:, 0])
+    assert np.array_equal(vals[:, :3], rec.q_VI[:, 1:])
+    assert np.allclose(np.deg2rad(vals[:, 4:]), rec.omega_VI_V, rtol=1e-15, atol=1e-22)
+
+
+def test_times_file(run_and_cal, tmp_path, capsys):
+    run, cal = run_and_cal
+    tf = tmp_path / "times.csv"
+    tf.write_text("# epoch: 2026-03-20T00:00:00Z\n# time_scale: UTC\nt_s\n5.0\n5.125\n100.0\n")
+    assert read_times_file(tf).tolist() == [5.0, 5.125, 100.0]
+    out = tmp_path / "t"
+    assert main(["reconstruct", str(run), "--calibration", str(cal), "-o", str(out), "--times", str(tf)]) == 0
+    assert read_aem(tmp_path / "t.aem").segments[0].t_s.tolist() == [5.0, 5.125, 100.0]
+    capsys.readouterr()
+    tf.write_text("# epoch: 2026-03-21T00:00:00Z\nt_s\n5.0\n")
+    assert main(["reconstruct", str(run), "--calibration", str(cal), "-o", str(out), "--times", str(tf)]) == 2
+    assert "epoch" in capsys.readouterr().err
+    tf.write_text("t_s\n5.0\n4.0\n")
+    assert main(["reconstruct", str(run), "--calibration", str(cal), "-o", str(out), "--times", str(tf)]) == 2
+    assert f"{tf}:3: field t_s" in capsys.readouterr().err
+
+
+def test_refusals_leave_no_output(run_and_cal, tmp_path, capsys):
+    run, cal = run_and_cal
+    out = tmp_path / "x.aem"
+    base = ["reconstruct", str(run), "--calibration", str(cal), "-o", str(out)]
+    assert main([*base, "--start", "100", "--stop", "121", "--step", "1"]) == 2
+    assert "outside the data range" in capsys.readouterr().err
+    assert main([*base, "--start", "58", "--stop", "66", "--step", "1"]) == 2
+    assert "gap" in capsys.readouterr().err
+    assert main([*base, "--start", "10", "--stop", "20"]) == 2
+    assert "together" in capsys.readouterr().err
+    assert main(["reconstruct", str(run), "--calibration", str(tmp_path), "-o", str(out)]) == 2
+    assert "alignment.apm" in capsys.readouterr().err
+    assert not out.exists()
+    assert not out.with_suffix(".csv").exists()
+    assert main([*base, "--start", "100", "--stop", "120.5", "--step", "0.5", "--extrapolate-s", "1"]) == 0
+    assert "2 sample(s) extrapolated" in capsys.readouterr().out
+    _, _, data = _read_csv(out.with_suffix(".csv"))
+    assert data[-2:, 17].tolist() == [1.0, 1.0]
+
+
+def test_default_times_cover_each_stretch(run_and_cal, tmp_path):
+    run, cal = run_and_cal
+    res = reconstruct_run(run, cal, tmp_path / "d.aem")
+    t = res.reconstruction.t_s
+    assert t[0] == 0.0
+    assert not np.any((t > 59.875) & (t < 64.0))  # the tracker gap is skipped, not bridged
+    assert res.settings["smoother_window"] == 121
+    assert res.settings["source"].endswith("result.json")
+    assert res.heads_excluded == ((2, "no_calibrated_mount"), (3, "no_calibrated_mount"))
