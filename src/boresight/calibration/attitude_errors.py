@@ -45,10 +45,10 @@ from ..smoothing import AttitudeSmoother
 from ..smoothing.savgol import check_savgol_args
 from ..smoothing.segments import check_times, segment_slices
 
-__all__ = ["ClusterAttitudeModel", "SmoothedAttitudeErrors", "savgol_hat_rows"]
+__all__ = ["ClusterAttitudeModel", "SmoothedAttitudeErrors", "local_hat", "savgol_hat_rows"]
 
 
-def _local_hat(tw, t_eval, order):
+def local_hat(tw, t_eval, order):
     """Hat rows h (M, w): LS polynomial of degree ``order`` through times tw (M, w), evaluated at t_eval."""
     cen = 0.5 * (tw[:, 0] + tw[:, -1])
     inv = 2.0 / (tw[:, -1] - tw[:, 0])
@@ -121,7 +121,7 @@ def savgol_hat_rows(t, window, order, t_query, *, max_gap=None):
             i_out = nodes[:, a]
             s = np.clip(i_out - h, 0, n - window)  # window start (edge rule of [SB] Sec. 3)
             idx = s[:, None] + np.arange(window)
-            hat = _local_hat(ts[idx], ts[i_out], order)
+            hat = local_hat(ts[idx], ts[i_out], order)
             rows.append(np.repeat(sel, window))
             cols.append((idx + sl.start).ravel())
             vals.append((hat * lag[:, a : a + 1]).ravel())

@@ -49,7 +49,7 @@ from ..constants import ARCSEC, DEG
 from ..errors import InputError
 from ..smoothing import AttitudeSmoother
 from ..smoothing.segments import check_extrapolate, locate, segment_slices
-from .attitude_errors import SmoothedAttitudeErrors, _local_hat, savgol_hat_rows
+from .attitude_errors import SmoothedAttitudeErrors, local_hat, savgol_hat_rows
 from .cluster_attitude import fuse_heads
 from .head_samples import resample_heads
 
@@ -167,7 +167,7 @@ def _cluster_cov(t, P, window, order, max_gap, tq, seg_of_query, slices, extrapo
             if tq[k] < t[sl.start]
             else np.arange(sl.stop - window, sl.stop)
         )
-        h = _local_hat(t[idx][None, :], np.array([tq[k]]), order)[0]
+        h = local_hat(t[idx][None, :], np.array([tq[k]]), order)[0]
         out[k] = np.einsum("j,jab->ab", h**2, P[idx])
     return out
 

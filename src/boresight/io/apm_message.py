@@ -42,7 +42,6 @@ Other tools see these lines as plain comments. Comments that do not start with `
 are kept as free text.
 """
 
-import calendar
 import dataclasses
 import math
 import re
@@ -52,6 +51,7 @@ import numpy as np
 from .._atomic import write_text_atomic
 from ..constants import ARCSEC
 from ..errors import InputError
+from ._kvn import NORM_MAX, STRUCT, TEXT, epoch_problem, number_text
 
 __all__ = [
     "APM_FRAME_NAMES",
@@ -77,10 +77,6 @@ APM_FRAME_NAMES = {
 TIME_SYSTEMS = ("UTC", "TAI", "TT", "TDB", "UT1")
 _HEAD = re.compile(r"^T([1-9]\d{0,3})$")
 _HEAD_NAME = re.compile(r"^STARTRACKER_([1-9]\d{0,3})$")
-_EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2})(\.\d{1,12})?Z?$")
-_TEXT = re.compile(r"^[\x20-\x7e]*$")
-_STRUCT = "boresight:"
-_NORM_MAX = 1e-3
 _MAX_COV_RAD2 = 1.0e2
 
 
@@ -138,7 +134,7 @@ class ApmQuaternion:
         q = np.asarray(self.q, dtype=float)
         if q.shape != (4,) or not np.all(np.isfinite(q)):
             raise InputError(f"ApmQuaternion q_{self.name}: expected 4 finite components, got {self.q!r}")
-        if abs(float(np.linalg.norm(q)) - 1.0) > _NORM_MAX:
+        if abs(float(np.linalg.norm(q)) - 1.0) > NORM_MAX:
             raise InputError(f"ApmQuaternion q_{self.name}: norm {np.linalg.norm(q)!r} is not 1")
         object.__setattr__(self, "q", tuple(float(x) for x in q))
         if self.cov_rad2 is not None:
@@ -150,10 +146,10 @@ class ApmQuaternion:
             object.__setattr__(self, "cov_rad2", tuple(tuple(float(x) for x in row) for row in P))
         comments = tuple(str(c) for c in self.comments)
         for c in comments:
-            if not _TEXT.match(c) or c != c.strip() or c.startswith(_STRUCT):
+            if not TEXT.match(c) or c != c.strip() or c.startswith(STRUCT):
                 raise InputError(
                     f"ApmQuaternion q_{self.name}: comment {c!r} must be printable ASCII on one line, "
-                    f"without leading or trailing blanks, and must not start with {_STRUCT!r} (reserved)"
+                    f"without leading or trailing blanks, and must not start with {STRUCT!r} (reserved)"
                 )
         object.__setattr__(self, "comments", comments)
 
@@ -208,10 +204,10 @@ class AttitudeParameterMessage:
     def __post_init__(self):
         for key in ("epoch", "creation_date"):
             value = getattr(self, key)
-            if not isinstance(value, str) or _epoch_problem(value):
+            if not isinstance(value, str) or epoch_problem(value):
                 raise InputError(
                     f"AttitudeParameterMessage.{key}: expected 'YYYY-MM-DDThh:mm:ss[.f]', got {value!r}"
-                    + (f" ({_epoch_problem(value)})" if isinstance(value, str) else "")
+                    + (f" ({epoch_problem(value)})" if isinstance(value, str) else "")
                 )
         if self.time_system not in TIME_SYSTEMS:
             raise InputError(
@@ -229,7 +225,7 @@ class AttitudeParameterMessage:
             if (
                 not isinstance(value, str)
                 or not value.strip()
-                or not _TEXT.match(value)
+                or not TEXT.match(value)
                 or value != value.strip()
             ):
                 raise InputError(
@@ -237,7 +233,7 @@ class AttitudeParameterMessage:
                 )
         comments = tuple(str(c) for c in self.comments)
         for c in comments:
-            if not _TEXT.match(c) or c != c.strip():
+            if not TEXT.match(c) or c != c.strip():
                 raise InputError(
                     f"AttitudeParameterMessage: comment {c!r} must be printable ASCII without leading or "
                     "trailing blanks"
@@ -266,29 +262,6 @@ def _cov_problem(P):
     if float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) < -1e-12 * scale:
         return "is not positive semi-definite"
     return None
-
-
-def _epoch_problem(text):
-    """Why ``text`` is not an APM epoch (None if it is)."""
-    m = _EPOCH.match(text)
-    if m is None:
-        return "expected YYYY-MM-DDThh:mm:ss[.f] or YYYY-DDDThh:mm:ss[.f]"
-    y = int(m[1])
-    if m[4] is not None:
-        days = 366 if calendar.isleap(y) else 365
-        if not 1 <= int(m[4]) <= days:
-            return f"day of year {m[4]} out of range"
-    else:
-        mo, d = int(m[2]), int(m[3])
-        if not 1 <= mo <= 12 or not 1 <= d <= calendar.monthrange(y, mo)[1]:
-            return "invalid calendar date"
-    if int(m[5]) > 23 or int(m[6]) > 59 or int(m[7]) > 60:
-        return "hour, minute or second out of range"
-    return None
-
-
-def _num(x):
-    return repr(float(x))
 
 
 def write_apm(path, message):
@@ -323,20 +296,22 @@ def apm_text(message):
         out.append(f"CENTER_NAME = {message.center_name}")
     out += [f"TIME_SYSTEM = {message.time_system}", "", f"EPOCH = {message.epoch}"]
     for r in message.rotations:
-        out += ["", "QUAT_START", f"COMMENT {_STRUCT} rotation = q_{r.name}"]
+        out += ["", "QUAT_START", f"COMMENT {STRUCT} rotation = q_{r.name}"]
         out += [f"COMMENT {c}".rstrip() for c in r.comments]
         if r.cov_rad2 is not None:
             for i, row in enumerate(r.cov_rad2, start=1):
-                out.append(f"COMMENT {_STRUCT} covariance_rad2_row{i} = " + " ".join(_num(x) for x in row))
-            out.append(f"COMMENT {_STRUCT} sigma_arcsec = " + " ".join(_num(s) for s in r.sigma_arcsec))
+                out.append(
+                    f"COMMENT {STRUCT} covariance_rad2_row{i} = " + " ".join(number_text(x) for x in row)
+                )
+            out.append(f"COMMENT {STRUCT} sigma_arcsec = " + " ".join(number_text(s) for s in r.sigma_arcsec))
         q0, q1, q2, q3 = r.q
         out += [
             f"REF_FRAME_A = {apm_frame_name(r.relative_to)}",
             f"REF_FRAME_B = {apm_frame_name(r.frame)}",
-            f"Q1 = {_num(q1)}",
-            f"Q2 = {_num(q2)}",
-            f"Q3 = {_num(q3)}",
-            f"QC = {_num(q0)}",
+            f"Q1 = {number_text(q1)}",
+            f"Q2 = {number_text(q2)}",
+            f"Q3 = {number_text(q3)}",
+            f"QC = {number_text(q0)}",
             "QUAT_STOP",
         ]
     return "\n".join(out) + "\n"

@@ -21,26 +21,20 @@ import numpy as np
 from ..constants import ARCSEC
 from ..errors import DataRepairWarning, InputError, ParseError
 from ..frames._parsing import parse_number, read_lines
+from ._kvn import KVN_LINE, NORM_KEEP, NORM_MAX, STRUCT, STRUCT_LINE, TEXT, epoch_problem, store_keyword
 from .apm_message import (
     _MAX_COV_RAD2,
-    _NORM_MAX,
-    _STRUCT,
-    _TEXT,
     APM_FRAME_NAMES,
     APM_VERSION,
     TIME_SYSTEMS,
     ApmQuaternion,
     AttitudeParameterMessage,
     _cov_problem,
-    _epoch_problem,
     apm_frame_code,
 )
 
 __all__ = ["read_apm"]
 
-_KVN = re.compile(r"^([A-Z][A-Z0-9_]*)\s*=\s*(.*?)\s*$")
-_STRUCT_LINE = re.compile(r"^boresight:\s*([a-z0-9_]+)\s*=\s*(.*?)\s*$")
-_NORM_KEEP = 1e-6
 _SIGMA_RTOL = 1e-9
 
 _HEADER_KEYS = ("CREATION_DATE", "ORIGINATOR", "MESSAGE_ID", "CLASSIFICATION")
@@ -85,7 +79,7 @@ def read_apm(path):
         ln = raw.strip()
         if not ln:
             continue
-        if not _TEXT.match(ln):
+        if not TEXT.match(ln):
             raise rd.error("non-ASCII or control character (KVN is ASCII)", k, text=raw)
         if ln == "COMMENT" or ln.startswith("COMMENT "):
             items.append((k, "COMMENT", ln[7:].strip(), raw))
@@ -93,7 +87,7 @@ def read_apm(path):
         if re.match(r"^[A-Z_]+_(START|STOP)$", ln):
             items.append((k, ln, None, raw))
             continue
-        m = _KVN.match(ln)
+        m = KVN_LINE.match(ln)
         if m is None:
             raise rd.error("expected 'KEYWORD = value', 'COMMENT text' or a block delimiter", k, text=raw)
         if not m[2]:
@@ -126,12 +120,12 @@ def _read_header_meta(rd, items):
                 break  # metadata comments come before OBJECT_NAME: this one opens the data section
             vals[f"{section}_comments"].append(value)
         elif key in _HEADER_KEYS and section == "header":
-            _store(rd, seen, key, value, k, raw)
+            store_keyword(rd, seen, key, value, k, raw)
         elif key in _META_KEYS:
             if section == "header":
                 _require(rd, seen, ("CREATION_DATE", "ORIGINATOR"), k, "header")
                 section = "meta"
-            _store(rd, seen, key, value, k, raw)
+            store_keyword(rd, seen, key, value, k, raw)
         elif key == "EPOCH" or key.endswith("_START"):
             break
         else:
@@ -147,7 +141,7 @@ def _read_header_meta(rd, items):
         raise rd.error("OBJECT_NAME must be the first metadata keyword", kk, meta_order[0], raw)
     for key in ("CREATION_DATE",):
         v, kk, raw = seen[key]
-        problem = _epoch_problem(v)
+        problem = epoch_problem(v)
         if problem:
             raise rd.error(problem, kk, key, raw)
     v, kk, raw = seen["TIME_SYSTEM"]
@@ -155,12 +149,6 @@ def _read_header_meta(rd, items):
         raise rd.error(f"time system must be one of {TIME_SYSTEMS}", kk, "TIME_SYSTEM", raw)
     vals.update({key: v for key, (v, _, _) in seen.items()})
     return i, vals
-
-
-def _store(rd, seen, key, value, k, raw):
-    if key in seen:
-        raise rd.error(f"keyword given twice (first on line {seen[key][1]})", k, key, raw)
-    seen[key] = (value, k, raw)
 
 
 def _require(rd, seen, keys, k, where):
@@ -179,7 +167,7 @@ def _read_data(rd, items, pos, lines):
         k, raw = (items[i][0], items[i][3]) if i < len(items) else (len(lines), None)
         raise rd.error("expected EPOCH at the start of the APM data", k, "EPOCH", raw)
     k, _, epoch, raw = items[i]
-    problem = _epoch_problem(epoch)
+    problem = epoch_problem(epoch)
     if problem:
         raise rd.error(problem, k, "EPOCH", raw)
     i += 1
@@ -230,8 +218,8 @@ def _read_quat_block(rd, items, i, lines):
         if key == "COMMENT":
             if seen:
                 raise rd.error("block COMMENT lines must come right after QUAT_START", k, key, raw)
-            if value.startswith(_STRUCT):
-                m = _STRUCT_LINE.match(value)
+            if value.startswith(STRUCT):
+                m = STRUCT_LINE.match(value)
                 if m is None:
                     raise rd.error("expected 'COMMENT boresight: name = value'", k, key, raw)
                 if m[1] in struct:
@@ -242,7 +230,7 @@ def _read_quat_block(rd, items, i, lines):
             continue
         if key not in _QUAT_KEYS + _QUAT_OPTIONAL:
             raise rd.error("keyword not allowed in a quaternion block", k, key, raw)
-        _store(rd, seen, key, value, k, raw)
+        store_keyword(rd, seen, key, value, k, raw)
     _require(rd, seen, _QUAT_KEYS, items[i - 1][0], f"quaternion block of line {start_line}")
     frames = {}
     for key in ("REF_FRAME_A", "REF_FRAME_B"):
@@ -262,14 +250,14 @@ def _read_quat_block(rd, items, i, lines):
     comp = {}
     for key in ("QC", "Q1", "Q2", "Q3", *(c for c in _QUAT_OPTIONAL if c in seen)):
         v, k, raw = seen[key]
-        comp[key] = parse_number(v, path=rd.path, line=k, field=key, text=raw, bound=1.0 + _NORM_MAX)
+        comp[key] = parse_number(v, path=rd.path, line=k, field=key, text=raw, bound=1.0 + NORM_MAX)
     q = np.array([comp["QC"], comp["Q1"], comp["Q2"], comp["Q3"]])
     dev = abs(float(np.linalg.norm(q)) - 1.0)
-    if dev > _NORM_MAX:
+    if dev > NORM_MAX:
         v, k, raw = seen["QC"]
-        problem = f"quaternion norm off 1 by {dev:.3g} (> {_NORM_MAX}): not a unit quaternion"
+        problem = f"quaternion norm off 1 by {dev:.3g} (> {NORM_MAX}): not a unit quaternion"
         raise rd.error(problem, k, "QC", raw)
-    if dev > _NORM_KEEP:
+    if dev > NORM_KEEP:
         warnings.warn(
             f"{rd.path}:{start_line}: quaternion block renormalised (norm off 1 by {dev:.3g})",
             DataRepairWarning,
