@@ -155,6 +155,7 @@ def _parser():
     )
     sim.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     sim.set_defaults(func=_simulate)
+    __import__("boresight.studies.cli", fromlist=["add_study_parser"]).add_study_parser(sub)  # issue 6
     __import__("boresight.reconstruct", fromlist=["x"]).add_reconstruct_parser(sub)  # issue 7
     return parser
 

@@ -1,0 +1,27 @@
+"""Monte Carlo studies: campaigns over scenario and calibration keys, on processes or Dask (DESIGN §1 job 5).
+
+* :mod:`.spec` — the study TOML: base scenario, grid axes and random dispersions over dotted keys,
+  runs per point, metrics; seeds derived from the study seed and the run id.
+* :mod:`.runner` — execution over a :class:`concurrent.futures.Executor` (local processes, or a Dask
+  cluster's executor), results streamed to ``results.csv``, resume, failed runs recorded, replay.
+* :mod:`.fastsim` — the fast per-run model (synthetic scan through the in-memory stages).
+* :mod:`.metrics` — per-run errors, σ, CRLB, NEES, counts ([SB] Fig. 3 and Fig. 5 metrics).
+* :mod:`.figures` / :mod:`.report` — [SB] Fig. 3, Fig. 5, the NEES histogram, and the HTML page.
+"""
+
+from .runner import StudySummary, execute_run, load_results, read_study_dir, replay_run, run_study
+from .spec import RunTask, StudySpec, load_study, parse_study, run_seed
+
+__all__ = [
+    "RunTask",
+    "StudySpec",
+    "StudySummary",
+    "execute_run",
+    "load_results",
+    "load_study",
+    "parse_study",
+    "read_study_dir",
+    "replay_run",
+    "run_seed",
+    "run_study",
+]
