@@ -33,6 +33,6 @@ def write(tmp_path, text=TINY, name="tiny.toml"):
 
 def metric_view(rows):
     """Rows without the wall-clock columns, keyed by run id."""
-    from boresight.studies.runner import _TIMING
+    from boresight.studies.results import TIMING_COLUMNS
 
-    return {r["run_id"]: {k: v for k, v in r.items() if k not in _TIMING} for r in rows}
+    return {r["run_id"]: {k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows}

@@ -7,7 +7,7 @@ import pytest
 
 from boresight.errors import InputError
 from boresight.studies import load_results, load_study, replay_run, run_study
-from boresight.studies.runner import compare_rows
+from boresight.studies.results import compare_rows
 
 from ._util import TINY, metric_view, write
 

@@ -4,7 +4,7 @@ import pytest
 
 from boresight.errors import ParseError
 from boresight.studies import load_study, parse_study, run_seed
-from boresight.studies.spec import dump_toml, scenario_key_kind, set_dotted
+from boresight.studies.keys import dump_toml, scenario_key_kind, set_dotted
 
 from ._util import TINY, write
 

@@ -63,7 +63,7 @@ def main_study(argv):
         print(f"wrote {path}")
         return 0
     if argv[0] == "replay":
-        from .runner import compare_rows, replay_run
+        from .results import compare_rows, replay_run
 
         a = _replay_parser().parse_args(argv[1:])
         new, recorded = replay_run(a.study_dir, a.run_id)

@@ -1,6 +1,6 @@
 """The study report: ``STUDY_DIR/report/`` with figures, ``summary.json`` and a static ``index.html``.
 
-``boresight study report STUDY_DIR`` reads ``study.json`` and ``results.csv`` (:mod:`.runner`) and
+``boresight study report STUDY_DIR`` reads ``study.json`` and ``results.csv`` (:mod:`.results`) and
 writes, each atomically:
 
 * ``figures/fig3_window_errors.png`` — [SB] Fig. 3, when the rows have window metrics at ≥ 2 values
@@ -21,13 +21,19 @@ import numpy as np
 
 from .._atomic import write_text_atomic
 from .figures import fig3_table, fig5_table, nees_summary, plot_fig3, plot_fig5, plot_nees
-from .runner import load_results, read_study_dir
+from .results import TIMING_COLUMNS, load_results, read_study_dir
 
 __all__ = ["point_summary", "write_study_report"]
 
 
 def _finite(v):
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _mean(rows, col):
+    """The mean of the finite values of ``col`` over ``rows``; None when there is none."""
+    x = [r[col] for r in rows if _finite(r.get(col))]
+    return float(np.mean(x)) if x else None
 
 
 def point_summary(spec, rows):
@@ -38,16 +44,14 @@ def point_summary(spec, rows):
         g = [r for r in rows if r["point_id"] == pid]
         ok = [r for r in g if r["status"] == "ok"]
         d = {"point_id": pid, "params": params, "runs": len(g), "ok": len(ok), "failed": len(g) - len(ok)}
-        for col in ("t_simulate_s", "t_calibrate_s", "t_metrics_s", "t_total_s"):
-            x = [r[col] for r in ok if _finite(r.get(col))]
-            d[f"mean_{col}"] = float(np.mean(x)) if x else None
+        for col in TIMING_COLUMNS:
+            d[f"mean_{col}"] = _mean(ok, col)
         for col in ("VA_twist_err_arcsec", "VA_tilt_err_arcsec", "win_tilt_qmd_arcsec",
                     "win_twist_qmd_arcsec",
                     "inert_sg_twist_qmd_arcsec", "theta_err_arcsec"):  # fmt: skip
             x = np.array([r[col] for r in ok if _finite(r.get(col))])
             d[f"qmd_{col}"] = float(np.sqrt(np.mean(x**2))) if x.size else None
-        x = [r["VA_nees"] for r in ok if _finite(r.get("VA_nees"))]
-        d["mean_VA_nees"] = float(np.mean(x)) if x else None
+        d["mean_VA_nees"] = _mean(ok, "VA_nees")
         out.append(d)
     return out
 
@@ -100,9 +104,8 @@ def write_study_report(study_dir, *, report_dir=None):
     summary.update(
         {"runs_planned": spec.n_runs, "runs_done": len(rows), "runs_ok": len(ok), "runs_failed": len(failed)}
     )
-    for col in ("t_simulate_s", "t_calibrate_s", "t_metrics_s", "t_total_s"):
-        x = [r[col] for r in ok if _finite(r.get(col))]
-        summary[f"mean_{col}"] = float(np.mean(x)) if x else None
+    for col in TIMING_COLUMNS:
+        summary[f"mean_{col}"] = _mean(ok, col)
 
     t3 = fig3_table(rows)
     if len(t3["n"]) >= 2:

@@ -42,31 +42,20 @@ known one, wrong types, axes of unequal length, bad distributions: one
 calibration keys are validated per run, by the scenario and config parsers: an out-of-range
 dispersion value fails that run (recorded with its error), not the study.
 
-Run identity and seeds
-----------------------
-Grid points are numbered in row-major order of the axes (the first axis varies slowest); run ``r``
-of point ``p`` has the id ``pPPPP-rRRRR`` and the seed
-``SeedSequence(study_seed, spawn_key=(p, r)).generate_state(1, uint64) >> 1`` (with
-``common_random_numbers``, ``spawn_key=(r,)``): any run can be replayed alone from the study file.
+Run identity and seeds: :mod:`.grid` (a run's seed derives from the study seed and its run id).
+Dotted keys and their namespaces: :mod:`.keys`.
 """
 
-import dataclasses
-import difflib
-import hashlib
-import itertools
-import json
 import math
 import pathlib
 import re
 import tomllib
-from dataclasses import dataclass
 from importlib import resources
 
-import numpy as np
-
 from ..errors import ParseError
-from ..pipeline_config import CalibrationConfig
-from ..simulation.scenario import BUILTIN_SCENARIOS, Scenario
+from ..simulation.scenario import BUILTIN_SCENARIOS
+from .grid import DISTRIBUTIONS, Dispersion, RunTask, StudySpec, run_seed
+from .keys import check_key, close_hint, dump_toml, flatten, plain, scenario_key_kind, set_dotted
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -74,6 +63,7 @@ __all__ = [
     "Dispersion",
     "RunTask",
     "StudySpec",
+    "check_key",
     "dump_toml",
     "load_study",
     "parse_study",
@@ -83,337 +73,8 @@ __all__ = [
 ]
 
 MODELS = ("synthetic", "pipeline")
-DISTRIBUTIONS = {
-    "uniform": ("low", "high"),
-    "loguniform": ("low", "high"),
-    "normal": ("mean", "sigma"),
-    "choice": ("values",),
-}
 _TOP = ("study", "base", "set", "axis", "dispersion")
 _STUDY_KEYS = ("name", "description", "seed", "runs_per_point", "model", "metrics", "common_random_numbers")
-_INDEXED = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
-
-
-# ---------------------------------------------------------------------------------------- TOML out
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} {v!r} as TOML")
-
-
-def _is_table_array(v):
-    return isinstance(v, list | tuple) and len(v) > 0 and all(isinstance(x, dict) for x in v)
-
-
-def dump_toml(data):
-    """TOML text of a nested mapping (tables, arrays of tables, scalars and lists): enough for scenarios."""
-    out = []
-
-    def emit(d, prefix):
-        for k, v in d.items():
-            if not isinstance(v, dict) and not _is_table_array(v):
-                out.append(
-                    f"{json.dumps(k) if not re.match(r'^[A-Za-z0-9_-]+$', k) else k} = {_toml_value(v)}"
-                )
-        for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                out.append(f"\n[{name}]")
-                emit(v, name)
-            elif _is_table_array(v):
-                for item in v:
-                    out.append(f"\n[[{name}]]")
-                    emit(item, name)
-
-    emit(data, "")
-    return "\n".join(out).lstrip("\n") + "\n"
-
-
-# ----------------------------------------------------------------------------------- dotted keys
-def _parts(key):
-    parts = []
-    for p in key.split("."):
-        m = _INDEXED.match(p)
-        if not m:
-            raise ValueError(f"bad key component {p!r} in {key!r}")
-        parts.append((m[1], None if m[2] is None else int(m[2])))
-    return parts
-
-
-def set_dotted(data, key, value):
-    """Set ``data[a][b]...`` for the dotted ``key`` (``a.b[0].c`` indexes an array of tables)."""
-    parts = _parts(key)
-    d = data
-    for name, idx in parts[:-1]:
-        if idx is None:
-            d = d.setdefault(name, {})
-        else:
-            arr = d.setdefault(name, [])
-            while len(arr) <= idx:
-                arr.append({})
-            d = arr[idx]
-    name, idx = parts[-1]
-    if idx is None:
-        d[name] = value
-    else:
-        arr = d.setdefault(name, [])
-        while len(arr) <= idx:
-            arr.append(None)
-        arr[idx] = value
-
-
-def scenario_key_kind(key):
-    """The field kind of a scenario key (``"float"``, ``"intervals"`` ...); ValueError with a hint."""
-    cls = Scenario
-    path = []
-    for i, (name, idx) in enumerate(_parts(key)):
-        fields = {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("kind") != "internal"}
-        if name not in fields:
-            close = difflib.get_close_matches(name, list(fields), n=1, cutoff=0.5)
-            where = ".".join(path) or "the scenario"
-            hint = (
-                f"; did you mean {'.'.join([*path, close[0]])}?" if close else f"; known: {', '.join(fields)}"
-            )
-            raise ValueError(f"{where} has no key {name!r}{hint}")
-        meta = fields[name].metadata
-        kind = meta["kind"]
-        path.append(name)
-        last = i == len(_parts(key)) - 1
-        if kind == "table":
-            if idx is not None:
-                raise ValueError(f"{'.'.join(path)} is a table, not an array of tables: drop [{idx}]")
-            if last:
-                raise ValueError(f"{key} is a whole table; give one of its keys ({key}.KEY)")
-            cls = meta["cls"]
-        elif kind == "tables":
-            if last:
-                if idx is not None:
-                    raise ValueError(f"{key}: give a key of the table ({key}.KEY)")
-                return "tables"
-            if idx is None:
-                raise ValueError(f"{'.'.join(path)} is an array of tables: index it, {'.'.join(path)}[0].KEY")
-            cls = meta["cls"]
-        else:
-            if not last:
-                raise ValueError(f"{'.'.join(path)} is a value, not a table")
-            if idx is not None:
-                raise ValueError(f"{key}: an index is only allowed on arrays of tables")
-            return kind
-    raise ValueError(f"empty key {key!r}")  # pragma: no cover
-
-
-def _calibration_keys():
-    return {f"{t}.{k}" for t, keys in CalibrationConfig().as_toml_dict().items() for k in keys}
-
-
-def check_key(key):
-    """Validate a dotted study key (any namespace); returns the namespace. ValueError with the fix."""
-    if not isinstance(key, str) or not key:
-        raise ValueError(f"a key must be a non-empty dotted string, got {key!r}")
-    head, _, rest = key.partition(".")
-    if head == "calibration":
-        known = sorted(_calibration_keys())
-        if rest not in known:
-            close = difflib.get_close_matches(rest, known, n=1, cutoff=0.5)
-            hint = f"; did you mean calibration.{close[0]}?" if close else f"; known: {', '.join(known)}"
-            raise ValueError(f"unknown calibration key {key!r}{hint}")
-        return "calibration"
-    if head == "synthetic":
-        from .fastsim import SyntheticParams
-
-        known = [f.name for f in dataclasses.fields(SyntheticParams)]
-        if rest not in known:
-            close = difflib.get_close_matches(rest, known, n=1, cutoff=0.5)
-            hint = f"; did you mean synthetic.{close[0]}?" if close else f"; known: {', '.join(known)}"
-            raise ValueError(f"unknown synthetic-model key {key!r}{hint}")
-        return "synthetic"
-    if head == "scenario" and rest in ("seed",):
-        raise ValueError("scenario.seed is set per run from the study seed; do not vary it")
-    scenario_key_kind(key)
-    return "scenario"
-
-
-def _flatten(d, prefix=""):
-    """``{"a": {"b": 1}}`` → ``{"a.b": 1}`` (quoted dotted keys pass through unchanged)."""
-    out = {}
-    for k, v in d.items():
-        name = f"{prefix}.{k}" if prefix else k
-        if isinstance(v, dict):
-            out.update(_flatten(v, name))
-        else:
-            out[name] = v
-    return out
-
-
-def _plain(v):
-    """TOML values made hashable-free plain Python (tuples → lists) for JSON and re-dumping."""
-    if isinstance(v, list | tuple):
-        return [_plain(x) for x in v]
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    return v
-
-
-# -------------------------------------------------------------------------------------- the spec
-@dataclass(frozen=True)
-class Dispersion:
-    """One random dispersion: ``key`` drawn per run from ``dist`` with ``args`` (see module docstring)."""
-
-    key: str
-    dist: str
-    args: dict
-
-    def draw(self, rng):
-        a = self.args
-        if self.dist == "uniform":
-            return float(rng.uniform(a["low"], a["high"]))
-        if self.dist == "loguniform":
-            return float(math.exp(rng.uniform(math.log(a["low"]), math.log(a["high"]))))
-        if self.dist == "normal":
-            return float(rng.normal(a["mean"], a["sigma"]))
-        values = a["values"]
-        return _plain(values[int(rng.integers(len(values)))])
-
-
-@dataclass(frozen=True)
-class RunTask:
-    """Everything a worker needs for one run (picklable; no open files, no executor state)."""
-
-    run_id: str
-    point_id: int
-    rep: int
-    seed: int
-    params: dict
-    model: str
-    metrics: tuple
-    base: dict
-    base_source: str
-
-
-def run_seed(study_seed, point_id, rep, *, common_random_numbers=False):
-    """The seed of run ``rep`` of point ``point_id`` (module docstring), an int in [0, 2**63)."""
-    key = (int(rep),) if common_random_numbers else (int(point_id), int(rep))
-    ss = np.random.SeedSequence(int(study_seed), spawn_key=key)
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
-@dataclass(frozen=True)
-class StudySpec:
-    """A validated study (module docstring). ``digest`` identifies it (resume refuses another study)."""
-
-    name: str
-    description: str
-    seed: int
-    runs_per_point: int
-    model: str
-    metrics: tuple
-    common_random_numbers: bool
-    base: dict
-    base_source: str
-    fixed: dict
-    axes: tuple
-    dispersions: tuple
-    text: str
-    source: str
-
-    @property
-    def digest(self):
-        doc = {
-            "seed": self.seed,
-            "runs_per_point": self.runs_per_point,
-            "model": self.model,
-            "metrics": list(self.metrics),
-            "crn": self.common_random_numbers,
-            "base": self.base,
-            "fixed": self.fixed,
-            "axes": [list(map(list, ax)) for ax in self.axes],
-            "dispersions": [dataclasses.asdict(d) for d in self.dispersions],
-        }
-        blob = json.dumps(doc, sort_keys=True, default=str).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
-
-    @property
-    def varied_keys(self):
-        """Keys that change between runs (grid axes, then dispersions), in order."""
-        keys = [k for ax in self.axes for k, _ in ax]
-        keys += [d.key for d in self.dispersions if d.key not in keys]
-        return tuple(keys)
-
-    @property
-    def param_keys(self):
-        """Every key set by the study (fixed, grid, dispersion), in a stable order."""
-        keys = list(self.fixed)
-        keys += [k for k in self.varied_keys if k not in keys]
-        return tuple(keys)
-
-    def points(self):
-        """Grid points: a list of ``{key: value}`` (one empty point when there is no axis)."""
-        if not self.axes:
-            return [{}]
-        pts = []
-        for combo in itertools.product(*[range(len(ax[0][1])) for ax in self.axes]):
-            p = {}
-            for ax, i in zip(self.axes, combo, strict=True):
-                for k, values in ax:
-                    p[k] = _plain(values[i])
-            pts.append(p)
-        return pts
-
-    @property
-    def n_runs(self):
-        return len(self.points()) * self.runs_per_point
-
-    def task(self, point_id, rep, points=None):
-        pts = self.points() if points is None else points
-        seed = run_seed(self.seed, point_id, rep, common_random_numbers=self.common_random_numbers)
-        params = dict(self.fixed)
-        params.update(pts[point_id])
-        if self.dispersions:
-            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
-            for d in self.dispersions:
-                params[d.key] = d.draw(rng)
-        return RunTask(
-            run_id=f"p{point_id:04d}-r{rep:04d}",
-            point_id=point_id,
-            rep=rep,
-            seed=seed,
-            params=params,
-            model=self.model,
-            metrics=self.metrics,
-            base=self.base,
-            base_source=self.base_source,
-        )
-
-    def tasks(self):
-        pts = self.points()
-        return [self.task(p, r, pts) for p in range(len(pts)) for r in range(self.runs_per_point)]
-
-    def task_by_id(self, run_id):
-        m = re.match(r"^p(\d+)-r(\d+)$", str(run_id))
-        if not m:
-            raise ParseError(f"run id {run_id!r} is not of the form pPPPP-rRRRR", path=self.source)
-        p, r = int(m[1]), int(m[2])
-        if p >= len(self.points()) or r >= self.runs_per_point:
-            raise ParseError(
-                f"run id {run_id!r} is outside this study ({len(self.points())} points x "
-                f"{self.runs_per_point} runs)",
-                path=self.source,
-            )
-        return self.task(p, r)
 
 
 # ----------------------------------------------------------------------------------------- parsing
@@ -473,7 +134,7 @@ def _base_scenario(ctx, base, directory):
             source = str(path)
         data = tomllib.loads(text)
     parse_scenario(text, source=source)  # the base itself must be valid
-    return _plain(data), source
+    return plain(data), source
 
 
 def _check_values(ctx, field, key, values):
@@ -482,6 +143,76 @@ def _check_values(ctx, field, key, values):
     except ValueError as exc:
         raise ctx.error(field, str(exc), needle=key) from None
     return values
+
+
+def _axis(ctx, i, ax, seen):
+    """One ``[[axis]]``: ``((key, values), ...)``, the keys varying together; adds its keys to ``seen``."""
+    flat = flatten(ax)
+    if not flat:
+        raise ctx.error(f"axis[{i}]", "an [[axis]] needs at least one key = [values]", needle="axis")
+    n = None
+    entries = []
+    for k, values in flat.items():
+        _check_values(ctx, f"axis[{i}].{k}", k, values)
+        if not isinstance(values, list) or not values:
+            raise ctx.error(f"axis[{i}].{k}", "expected a non-empty list of values", needle=k)
+        if n is not None and len(values) != n:
+            raise ctx.error(
+                f"axis[{i}].{k}",
+                f"keys of one axis vary together: expected {n} values, got {len(values)}",
+                needle=k,
+            )
+        if k in seen:
+            raise ctx.error(f"axis[{i}].{k}", "key already set by [set] or another axis", needle=k)
+        seen.add(k)
+        n = len(values)
+        entries.append((k, tuple(plain(values))))
+    return tuple(entries)
+
+
+def _dispersion(ctx, i, d, seen):
+    """One ``[[dispersion]]`` validated as a :class:`~.grid.Dispersion`; adds its key to ``seen``."""
+    field = f"dispersion[{i}]"
+    key, dist = d.get("key"), d.get("dist")
+    if not isinstance(key, str):
+        raise ctx.error(field, 'a [[dispersion]] needs key = "dotted.key"', needle="dispersion")
+    _check_values(ctx, f"{field}.key", key, None)
+    if key in seen:
+        raise ctx.error(
+            f"{field}.key", f"key {key!r} already set by [set], an axis or a dispersion", needle="key"
+        )
+    seen.add(key)
+    if dist not in DISTRIBUTIONS:
+        raise ctx.error(
+            f"{field}.dist",
+            f"expected dist one of {', '.join(DISTRIBUTIONS)}, got {dist!r}",
+            needle="dist",
+        )
+    want = DISTRIBUTIONS[dist]
+    args = {k: v for k, v in d.items() if k not in ("key", "dist")}
+    if set(args) != set(want):
+        raise ctx.error(
+            field,
+            f"dist = {dist!r} takes exactly {', '.join(want)}; got {', '.join(args) or 'none'}",
+            needle="dist",
+        )
+    if dist == "choice":
+        if not isinstance(args["values"], list) or not args["values"]:
+            raise ctx.error(f"{field}.values", "expected a non-empty list", needle="values")
+    else:
+        for k in want:
+            v = args[k]
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ctx.error(f"{field}.{k}", f"expected a finite number, got {v!r}", needle=k)
+        a, b = (float(args[k]) for k in want)
+        if dist in ("uniform", "loguniform") and not a < b:
+            raise ctx.error(field, f"{dist} needs low < high, got {a!r}, {b!r}", needle="high")
+        if dist == "loguniform" and a <= 0:
+            raise ctx.error(f"{field}.low", "loguniform needs low > 0", needle="low")
+        if dist == "normal" and b < 0:
+            raise ctx.error(f"{field}.sigma", "sigma must be >= 0", needle="sigma")
+        args = {k: float(args[k]) for k in want}
+    return Dispersion(key=key, dist=dist, args=plain(args))
 
 
 def parse_study(text, *, source="<string>", directory="."):
@@ -499,16 +230,14 @@ def parse_study(text, *, source="<string>", directory="."):
         raise ParseError(f"not valid TOML: {exc}", path=source, line=line, text=shown) from None
     for k in data:
         if k not in _TOP:
-            close = difflib.get_close_matches(k, _TOP, n=1)
-            hint = f"; did you mean [{close[0]}]?" if close else f"; known tables: {', '.join(_TOP)}"
+            hint = close_hint(k, _TOP, shown="[{}]", known_label="known tables")
             raise ctx.error(k, f"unknown table {k!r}{hint}")
     st = data.get("study")
     if not isinstance(st, dict):
         raise ctx.error("study", "a study needs a [study] table (name, seed, runs_per_point, model, metrics)")
     for k in st:
         if k not in _STUDY_KEYS:
-            close = difflib.get_close_matches(k, _STUDY_KEYS, n=1)
-            hint = f"; did you mean {close[0]}?" if close else f"; known keys: {', '.join(_STUDY_KEYS)}"
+            hint = close_hint(k, _STUDY_KEYS, known_label="known keys")
             raise ctx.error(f"study.{k}", f"unknown key{hint}")
     name = st.get("name", pathlib.Path(str(source)).stem)
     if not isinstance(name, str) or not re.match(r"^[A-Za-z0-9_.\-]+$", name):
@@ -533,8 +262,7 @@ def parse_study(text, *, source="<string>", directory="."):
         raise ctx.error("study.metrics", f"expected a non-empty list of names from {', '.join(groups)}")
     for m in metrics:
         if m not in groups:
-            close = difflib.get_close_matches(m, list(groups), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = close_hint(m, list(groups), shown="{!r}", known_label=None)
             raise ctx.error(
                 "study.metrics",
                 f"metric {m!r} is not available for model {model!r}{hint}; available: {', '.join(groups)}",
@@ -550,83 +278,19 @@ def parse_study(text, *, source="<string>", directory="."):
     raw_set = data.get("set", {})
     if not isinstance(raw_set, dict):
         raise ctx.error("set", "expected a table [set] of dotted keys")
-    for k, v in _flatten(raw_set).items():
-        fixed[k] = _plain(_check_values(ctx, f"set.{k}", k, v))
+    for k, v in flatten(raw_set).items():
+        fixed[k] = plain(_check_values(ctx, f"set.{k}", k, v))
 
-    axes = []
     raw_axes = data.get("axis", [])
     if not isinstance(raw_axes, list):
         raise ctx.error("axis", "expected an array of tables [[axis]]")
     seen = set(fixed)
-    for i, ax in enumerate(raw_axes):
-        flat = _flatten(ax)
-        if not flat:
-            raise ctx.error(f"axis[{i}]", "an [[axis]] needs at least one key = [values]", needle="axis")
-        n = None
-        entries = []
-        for k, values in flat.items():
-            _check_values(ctx, f"axis[{i}].{k}", k, values)
-            if not isinstance(values, list) or not values:
-                raise ctx.error(f"axis[{i}].{k}", "expected a non-empty list of values", needle=k)
-            if n is not None and len(values) != n:
-                raise ctx.error(
-                    f"axis[{i}].{k}",
-                    f"keys of one axis vary together: expected {n} values, got {len(values)}",
-                    needle=k,
-                )
-            if k in seen:
-                raise ctx.error(f"axis[{i}].{k}", "key already set by [set] or another axis", needle=k)
-            seen.add(k)
-            n = len(values)
-            entries.append((k, tuple(_plain(values))))
-        axes.append(tuple(entries))
+    axes = [_axis(ctx, i, ax, seen) for i, ax in enumerate(raw_axes)]
 
-    dispersions = []
     raw_disp = data.get("dispersion", [])
     if not isinstance(raw_disp, list):
         raise ctx.error("dispersion", "expected an array of tables [[dispersion]]")
-    for i, d in enumerate(raw_disp):
-        field = f"dispersion[{i}]"
-        key, dist = d.get("key"), d.get("dist")
-        if not isinstance(key, str):
-            raise ctx.error(field, 'a [[dispersion]] needs key = "dotted.key"', needle="dispersion")
-        _check_values(ctx, f"{field}.key", key, None)
-        if key in seen:
-            raise ctx.error(
-                f"{field}.key", f"key {key!r} already set by [set], an axis or a dispersion", needle="key"
-            )
-        seen.add(key)
-        if dist not in DISTRIBUTIONS:
-            raise ctx.error(
-                f"{field}.dist",
-                f"expected dist one of {', '.join(DISTRIBUTIONS)}, got {dist!r}",
-                needle="dist",
-            )
-        want = DISTRIBUTIONS[dist]
-        args = {k: v for k, v in d.items() if k not in ("key", "dist")}
-        if set(args) != set(want):
-            raise ctx.error(
-                field,
-                f"dist = {dist!r} takes exactly {', '.join(want)}; got {', '.join(args) or 'none'}",
-                needle="dist",
-            )
-        if dist == "choice":
-            if not isinstance(args["values"], list) or not args["values"]:
-                raise ctx.error(f"{field}.values", "expected a non-empty list", needle="values")
-        else:
-            for k in want:
-                v = args[k]
-                if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                    raise ctx.error(f"{field}.{k}", f"expected a finite number, got {v!r}", needle=k)
-            a, b = (float(args[k]) for k in want)
-            if dist in ("uniform", "loguniform") and not a < b:
-                raise ctx.error(field, f"{dist} needs low < high, got {a!r}, {b!r}", needle="high")
-            if dist == "loguniform" and a <= 0:
-                raise ctx.error(f"{field}.low", "loguniform needs low > 0", needle="low")
-            if dist == "normal" and b < 0:
-                raise ctx.error(f"{field}.sigma", "sigma must be >= 0", needle="sigma")
-            args = {k: float(args[k]) for k in want}
-        dispersions.append(Dispersion(key=key, dist=dist, args=_plain(args)))
+    dispersions = [_dispersion(ctx, i, d, seen) for i, d in enumerate(raw_disp)]
 
     return StudySpec(
         name=name,
