@@ -4,7 +4,9 @@ Fast tests run a SHORT scenario (200 s, one open-cover segment, synthetic faint 
 the acceptance tests on the reference scenario ``paper-acac`` are marked slow.
 """
 
+import itertools
 import json
+import pathlib
 import shutil
 
 import numpy as np
@@ -45,6 +47,12 @@ def short_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def no_fig_config(tmp_path_factory):
     p = tmp_path_factory.mktemp("cfg") / "calib.toml"
+    p.write_text(NO_FIGURES)
+    return p
+
+
+def _no_figures(tmp_path):
+    p = tmp_path / "no_figures.toml"
     p.write_text(NO_FIGURES)
     return p
 
@@ -268,3 +276,121 @@ def test_injected_faults_are_reported_and_do_not_shift_q_VA(reference, tmp_path)
         f"q_VA shift / σ: vs same-information clean run {shift / sigma}, vs the full clean run {raw / sigma}"
     )
     assert np.all(np.abs(shift) < 0.1 * sigma), shift / sigma
+
+
+def test_cluster_heads_config_is_validated(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[cluster]\nheads = [3, 0]\n")
+    assert read_config(p).cluster_heads == (0, 3)
+    for bad, msg in (
+        ("[1]", "at least 2"),
+        ("[0, 0]", "distinct"),
+        ("[0, 99]", "in \\[0, 15\\]"),
+        ('"all"', "list"),
+    ):
+        p.write_text(f"[cluster]\nsmoother_window = 121\nheads = {bad}\n")
+        with pytest.raises(ParseError, match=msg) as exc:
+            read_config(p)
+        assert exc.value.line == 3
+        assert exc.value.field == "cluster.heads"
+
+
+@pytest.mark.slow
+def test_tracker_time_tag_offset_is_reported(reference, tmp_path):
+    """A 10 ms offset of every tracker shifts q_VA by ω_scan·δt about v2, as result.json reports.
+
+    Measured on paper-acac: shift (+0.0005, +0.5399, −0.0001)" = 8.2σ on v2 against the clean run;
+    reported sensitivity (+0.0006, +0.5399, −0.0000)" per 10 ms; δt not observable (the scan has no
+    rate variation beyond the tracker-rate noise).
+    """
+    _, clean = reference
+    sens = clean.sensitivity["tracker_time_tag_offset"]
+    assert not sens["observable"]
+    assert sens["shift_arcsec_per_10ms_magnitude"] == pytest.approx(0.015 * 3600 * 0.01, rel=0.01)
+    assert "arcsec per 10 ms" in sens["note"]
+    doc = json.loads((pathlib.Path(clean.report_dir) / "result.json").read_text())
+    assert doc["sensitivity"]["tracker_time_tag_offset"]["note"] == sens["note"]
+    text = load_scenario("paper-acac").text
+    assert "[faults]\n" in text
+    text = text.replace("[faults]\n", "[faults]\ntime_tag_offset_ms = [10.0, 10.0, 10.0, 10.0]\n")
+    d = tmp_path / "tt"
+    simulate_to_dir(parse_scenario(text), d / "run")
+    out = calibrate_run(d / "run", d / "rep", config=_no_figures(tmp_path))
+    shift = rotvec_from_quat(compose(out.q_VA.q, conj(clean.q_VA.q))) / ARCSEC
+    np.testing.assert_allclose(shift, sens["shift_arcsec_per_10ms"], atol=0.005)
+    assert abs(shift[1]) > 5 * clean.q_VA.sigma_arcsec[1]  # a real bias: 8σ on the v2 tilt
+
+
+ALL_HEADS = (
+    ('cone_axis = "-b1"', 'cone_axis = "b2"'),  # the cone about the zenith-pointing pitch axis
+    ("first_azimuth_deg = -15.0", "first_azimuth_deg = 0.0"),
+)
+
+
+def _gls_gain(st):
+    """GLS gain K (3 × 2) per transit, keyed by (t_s, star id): δ̂ = Σ_k K_k y_k."""
+    import scipy.linalg as sla
+
+    from boresight.attitude import dcm_from_quat, rotate
+    from boresight.calibration.alignment import measurement_covariance, tangent_model
+
+    tr, m, e = st.transits, st.cluster.model, st.estimates["direct"]
+    _, G = tangent_model(rotate(e.q, rotate(m.q_AI(tr.t_s), tr.u_I)))
+    S = measurement_covariance(G, tr.sigma, dcm_from_quat(e.q), m.errors(tr.t_s))
+    K = e.cov @ sla.cho_solve(sla.cho_factor(S, lower=True), G.reshape(-1, 3)).T
+    return {
+        (round(float(t), 6), int(s)): (K[:, 2 * i : 2 * i + 2], tr.sigma[i])
+        for i, (t, s) in enumerate(zip(tr.t_s, tr.star_id, strict=True))
+    }
+
+
+@pytest.mark.slow
+def test_all_six_head_pairs_agree(tmp_path):
+    """With the cone about b2 every head is valid 83-100 % of the open-cover time and every pair
+    shares ≥ 67 % of it; each pair alone calibrates q_VA consistently.
+
+    A is the chordal mean of the *used* heads, so the pairs' frames differ (up to 18" here): each
+    estimate is compared through its error against the truth in its own A. Estimates from the same
+    telescope transits are positively correlated; the comparisons account for it:
+
+    * pair vs all four heads (6 z-values): Var(d) = Σ_pair − Σ_all (the all-head GLS is efficient
+      and uses a superset of the data). Measured max |z| 2.44 ((0,1), roll).
+    * disjoint pairs ((0,1)-(2,3), (0,2)-(1,3), (0,3)-(1,2)): independent cluster errors, the shared
+      centroid noise removed, Var(d) = Σ_a + Σ_b − K_a D K_bᵀ − K_b D K_aᵀ. Measured max |z| 2.28.
+    """
+    from boresight.pipeline import run_stages
+    from boresight.pipeline_config import CalibrationConfig
+    from boresight.pipeline_truth import load_truth, truth_rotations
+
+    text = load_scenario("paper-acac").text
+    for a, b in ALL_HEADS:
+        assert a in text
+        text = text.replace(a, b)
+    d = tmp_path / "heads"
+    simulate_to_dir(parse_scenario(text), d / "run")
+    doc = load_truth(d / "run" / "truth.json")
+    res = {}
+    for heads in [(), *itertools.combinations(range(4), 2)]:
+        st = run_stages(d / "run", config=CalibrationConfig(cluster_heads=heads, report_figures=False))
+        assert st.cluster.used == (heads or (0, 1, 2, 3))
+        e = st.estimates["direct"]
+        err = rotvec_from_quat(compose(e.q, conj(truth_rotations(doc, st.cluster.used)["q_VA"])))
+        assert np.all(np.abs(err / np.sqrt(np.diag(e.cov))) < 3.0), (heads, err / ARCSEC)
+        res[heads] = (e.cov, err, _gls_gain(st))
+
+    def cross(a, b):
+        ga, gb = res[a][2], res[b][2]
+        return sum(ga[k][0] @ gb[k][0].T * ga[k][1] ** 2 for k in set(ga) & set(gb))
+
+    z_all = {}
+    for a in itertools.combinations(range(4), 2):
+        z_all[a] = (res[a][1] - res[()][1]) / np.sqrt(np.diag(res[a][0] - res[()][0]))
+    z_disjoint = {}
+    for a in ((0, 1), (0, 2), (0, 3)):
+        b = tuple(sorted(set(range(4)) - set(a)))
+        C = res[a][0] + res[b][0] - cross(a, b) - cross(a, b).T
+        z_disjoint[a, b] = (res[a][1] - res[b][1]) / np.sqrt(np.diag(C))
+    print("pair vs all z:", {k: np.round(v, 2).tolist() for k, v in z_all.items()})
+    print("disjoint pairs z:", {k: np.round(v, 2).tolist() for k, v in z_disjoint.items()})
+    assert all(np.all(np.abs(z) < 3.0) for z in z_all.values())
+    assert all(np.all(np.abs(z) < 3.0) for z in z_disjoint.values())

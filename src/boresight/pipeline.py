@@ -20,7 +20,13 @@
    matched transits, SG filtering of the window sequence.
 5. **Alignment** — the direct GLS solve over all transits and the paper's window route; the CCD roll
    from the column drift with the motion-induced drift subtracted (``[roll] motion_correction``,
-   :func:`~boresight.calibration.alignment.predict_motion_drift`); q_SA; the per-head q_TA; CRLBs.
+   :func:`~boresight.calibration.alignment.predict_motion_drift`); q_SA; the per-head q_TA; CRLBs;
+   the sensitivity of q_VA to a tracker time-tag offset (degenerate with the scan-axis component of
+   q_VA for a constant-rate scan: estimated only when the rate variation makes it observable).
+
+``[cluster] heads`` restricts the heads used (the others are reported as ``not_selected``); A is then
+the chordal mean of the used heads' body frames, so q_VA from different head sets differ by the
+difference of those frames (tens of arcsec with 30" mount errors).
 
 Every estimate carries its 3x3 covariance and, where one exists, the Cramér-Rao bound for the same
 geometry and noise. Every stream is accounted (in = used + Σ rejected[reason]).
@@ -83,6 +89,10 @@ class CalibrationOutcome:
         Files written.
     timings_s : dict
         Wall time per stage [s] (not written to result.json: it would break byte reproducibility).
+    sensitivity : dict
+        Effects that the data cannot resolve, reported instead: ``tracker_time_tag_offset`` (the q_VA
+        shift per 10 ms of tracker time-tag offset, whether δt is observable, its estimate and σ;
+        :func:`~boresight.calibration.alignment.time_tag_sensitivity`).
     """
 
     run_dir: str
@@ -104,6 +114,7 @@ class CalibrationOutcome:
     truth: dict | None
     paths: tuple
     timings_s: dict
+    sensitivity: dict
 
 
 # ---------------------------------------------------------------------------------------------- entry
@@ -127,6 +138,7 @@ class StageResults:
     q_TA: tuple
     warnings: tuple
     timings_s: dict
+    sensitivity: dict
 
 
 def run_stages(run_dir, *, config=None, progress=None):
@@ -157,7 +169,9 @@ def run_stages(run_dir, *, config=None, progress=None):
     tr, rows = matched_transits(run, geometry, res)
     t3 = step(3, "alignment")
     timings["star_id"] = t3 - t2
-    est, roll, roll_info, wins, q_sm, win_info = stage_alignment(run, geometry, cluster, tr, cfg, warnings)
+    est, roll, roll_info, wins, q_sm, win_info, sens = stage_alignment(
+        run, geometry, cluster, tr, cfg, warnings
+    )
     q_TA = q_TA_estimates(cluster, run.instrument)
     t4 = time.perf_counter()
     timings["windows"] = win_info.pop("time_s")
@@ -179,6 +193,7 @@ def run_stages(run_dir, *, config=None, progress=None):
         q_TA,
         tuple(warnings),
         timings,
+        sens,
     )
 
 

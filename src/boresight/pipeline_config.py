@@ -9,6 +9,7 @@ Unknown tables or keys, wrong types and out-of-range values are one
     max_rate_deg_s = 1.0         # a head sample implying a faster turn is an outlier [deg/s]
     smoother_window = 121        # Savitzky-Golay window of the cluster attitude [samples, odd]
     smoother_order = 3           # its degree ([SB] Sec. 3)
+    heads = []                   # head indices (0-based) the calibration may use; [] : all heads
 
     [star_id]
     alignment_sigma_arcsec = 300.0   # a-priori 1σ of q_VA about nominal, per axis
@@ -56,6 +57,7 @@ class CalibrationConfig:
     cluster_max_rate_deg_s: float = 1.0
     smoother_window: int = 121
     smoother_order: int = 3
+    cluster_heads: tuple = ()
     star_id_alignment_sigma_arcsec: float = 300.0
     star_id_search_sigmas: float = 4.0
     star_id_gate_probability: float = 0.9999
@@ -79,7 +81,8 @@ class CalibrationConfig:
         """The settings as ``{table: {key: value}}`` (the file's layout, for the report)."""
         out = {}
         for (table, key), name in _KEYS.items():
-            out.setdefault(table, {})[key] = getattr(self, name)
+            value = getattr(self, name)
+            out.setdefault(table, {})[key] = list(value) if isinstance(value, tuple) else value
         return out
 
 
@@ -89,6 +92,7 @@ _SCHEMA = {
     ("cluster", "max_rate_deg_s"): ("cluster_max_rate_deg_s", "float", 1e-6, 1e3),
     ("cluster", "smoother_window"): ("smoother_window", "odd", 5, 100001),
     ("cluster", "smoother_order"): ("smoother_order", "int", 1, 7),
+    ("cluster", "heads"): ("cluster_heads", "heads", 0, 15),
     ("star_id", "alignment_sigma_arcsec"): ("star_id_alignment_sigma_arcsec", "float", 1e-3, 36000.0),
     ("star_id", "search_sigmas"): ("star_id_search_sigmas", "float", 1.0, 100.0),
     ("star_id", "gate_probability"): ("star_id_gate_probability", "float", 0.5, 1.0 - 1e-15),
@@ -147,6 +151,17 @@ def _check(path, lines, table, key, value, kind, lo, hi):
         if not isinstance(value, str) or not _DATE.match(value):
             raise err(f"expected '' or 'YYYY-MM-DDThh:mm:ss', got {value!r}")
         return value
+    if kind == "heads":
+        ok = isinstance(value, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in value)
+        if not ok:
+            raise err(f"expected a list of head indices (integers), got {value!r}")
+        if any(not (lo <= x <= hi) for x in value):
+            raise err(f"head indices must be in [{lo}, {hi}], got {value!r}")
+        if len(set(value)) != len(value):
+            raise err(f"head indices must be distinct, got {value!r}")
+        if len(value) == 1:
+            raise err(f"the cluster attitude needs at least 2 heads; got {value!r} ([] : all heads)")
+        return tuple(sorted(value))
     if isinstance(kind, tuple):
         if value not in kind:
             raise err(f"expected one of {', '.join(map(repr, kind))}, got {value!r}")

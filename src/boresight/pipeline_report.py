@@ -13,6 +13,7 @@ import numpy as np
 from .attitude import canonical, compose, conj, rotate, rotvec_from_quat
 from .constants import ARCSEC
 from .errors import InputError
+from .pipeline_stages import Q_TA_BOUND_NOTE
 from .pipeline_truth import load_truth, truth_comparison, truth_rotations
 
 __all__ = ["format_summary", "load_truth", "truth_comparison", "write_report"]
@@ -102,9 +103,13 @@ def result_body(st, truth):
             "q_VA_windows": _est_dict(w),
             "q_VA_limited": None if est["limited"] is None else _est_dict(est["limited"]),
             "q_SA": _est_dict(est["q_SA"]),
-            "q_TA": [{"head": p, **_est_dict(e)} for p, e in zip(st.cluster.used, st.q_TA, strict=True)],
+            "q_TA": [
+                {"head": p, **_est_dict(e), "bound": Q_TA_BOUND_NOTE}
+                for p, e in zip(st.cluster.used, st.q_TA, strict=True)
+            ],
             "ccd_roll": st.roll_info,
         },
+        "sensitivity": st.sensitivity,
         "comparison": {
             "windows_over_direct_sigma": ratio,
             "better": "direct" if np.prod(ratio) >= 1.0 else "windows",
@@ -328,6 +333,7 @@ def write_report(st, report_dir, *, truth_path=None):
         ),
         ("heads used", ", ".join(str(p) for p in st.cluster.used)),
         ("transits identified", f"{st.star_id.n_matched} of {st.star_id.n_in}"),
+        ("tracker time-tag offset", st.sensitivity["tracker_time_tag_offset"]["note"]),
     ]
     if truth is not None:
         facts.append(("CCD roll error vs truth [arcsec]", f"{truth['ccd_roll']['error_arcsec']:.3f}"))
@@ -364,6 +370,7 @@ def write_report(st, report_dir, *, truth_path=None):
         truth=None if truth is None else body["truth"],
         paths=tuple(paths),
         timings_s=dict(st.timings_s),
+        sensitivity=st.sensitivity,
     )
 
 
@@ -410,11 +417,16 @@ def format_summary(outcome):
         s += f" ({c['error_over_sigma']:.2f} σ)"
     lines += ["", s]
     lines.append(f"  without the motion correction: {r['theta_uncorrected_arcsec']:.3f}")
+    tt = outcome.sensitivity.get("tracker_time_tag_offset")
+    if tt is not None:
+        lines.append(f"tracker time tags: {tt['note']}")
     lines.append("")
     lines.append(f"{'stream':<28} {'in':>7} {'used':>7}  rejected by reason")
     for stream, a in outcome.accounting.items():
         rej = ", ".join(f"{k} {v}" for k, v in a["rejected"].items() if v)
         lines.append(f"{stream:<28} {a['in']:>7} {a['used']:>7}  {rej or '-'}")
+    if outcome.q_TA:
+        lines.append(f"q_TA σ: {Q_TA_BOUND_NOTE}; CRLB column '-'")
     if outcome.heads_excluded:
         lines.append("heads excluded: " + ", ".join(f"{p} ({r})" for p, r in outcome.heads_excluded))
     if outcome.warnings:

@@ -16,6 +16,7 @@ from .errors import InputError
 
 __all__ = [
     "FUSION_FALSE_ALARM",
+    "Q_TA_BOUND_NOTE",
     "S_AXES",
     "T_AXES",
     "V_AXES",
@@ -102,6 +103,20 @@ def stage_cluster(run, cfg, warnings):
     from .calibration.attitude_errors import ClusterAttitudeModel
 
     heads = run.star_trackers.heads
+    excluded = []
+    if cfg.cluster_heads:  # [cluster] heads: the others are left out and reported
+        have_idx = {h.index for h in heads}
+        missing = [p for p in cfg.cluster_heads if p not in have_idx]
+        if missing:
+            raise InputError(
+                f"[cluster] heads lists head(s) {missing} that {run.star_trackers.path} does not have"
+                f" (heads present: {sorted(have_idx)}); fix the calibration config"
+            )
+        for h in heads:
+            if h.index not in cfg.cluster_heads:
+                excluded.append((h.index, "not_selected"))
+                warnings.append(f"head {h.index} ({h.name}) not used: not in [cluster] heads")
+        heads = [h for h in heads if h.index in cfg.cluster_heads]
     specs = [run.instrument.head(h.index) for h in heads]
     have = [h for h in heads if np.any(h.use)]
     if len(have) < 2:
@@ -126,7 +141,6 @@ def stage_cluster(run, cfg, warnings):
         raise InputError(f"{run.star_trackers.path}: no two heads are ever valid at the same time")
     best = max(comps, key=lambda c: (len(c), int(np.sum(v[c].sum(axis=0) >= 2))))
     used = tuple(heads[p].index for p in best)
-    excluded = []
     for p, h in enumerate(heads):
         if p in best:
             continue
@@ -203,7 +217,9 @@ def stage_cluster(run, cfg, warnings):
     acc = {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
     if n_short:
         warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
-    return ClusterStage(t, used, tuple(excluded), mounts, fused, limited, model, model_l, sig, summary, acc)
+    return ClusterStage(
+        t, used, tuple(sorted(excluded)), mounts, fused, limited, model, model_l, sig, summary, acc
+    )
 
 
 # -------------------------------------------------------------------------------------------- stage 3
@@ -312,13 +328,14 @@ def _rate_smoother(cluster, cfg, rate_hz):
 
 
 def stage_alignment(run, geometry, cluster, tr, cfg, warnings):
-    """Stage 4-5: windows, both alignment routes, CRLB, the CCD roll, q_SA, q_TA."""
+    """Stage 4-5: windows, both alignment routes, CRLB, the CCD roll, q_SA; the time-tag sensitivity."""
     from .calibration.alignment import (
         alignment_from_windows,
         ccd_roll_from_drift,
         predict_motion_drift,
         q_SA_from,
         solve_alignment,
+        time_tag_sensitivity,
     )
     from .calibration.crlb import alignment_crlb, roll_crlb
     from .calibration.windows import moving_windows, smooth_window_attitudes
@@ -421,6 +438,35 @@ def stage_alignment(run, geometry, cluster, tr, cfg, warnings):
         "dof": roll.dof,
         "n_used": roll.n_used,
     }
+    tts = time_tag_sensitivity(tr, model, direct.q_VA, errors=errors)
+    per_10ms = tts.shift_per_s * 0.01 / ARCSEC
+    rate = float(np.linalg.norm(tts.omega_mean_V))
+    sens = {
+        "tracker_time_tag_offset": {
+            "observable": tts.observable,
+            "shift_arcsec_per_10ms": per_10ms.tolist(),
+            "shift_arcsec_per_10ms_magnitude": float(np.linalg.norm(per_10ms)),
+            "scan_rate_deg_s": rate / DEG,
+            "scan_axis_V": (tts.omega_mean_V / rate).tolist(),
+            "rate_variation_rms": tts.rate_variation,
+            "dt_estimate_ms": tts.dt_s * 1e3,
+            "dt_sigma_ms": tts.sigma_dt_s * 1e3,
+            "note": (
+                f"a tracker time-tag offset δt shifts q_VA by ω_scan·δt about the scan axis:"
+                f" {np.linalg.norm(per_10ms):.3f} arcsec per 10 ms ("
+                + ", ".join(f"{x:+.3f}" for x in per_10ms)
+                + " arcsec on v1, v2, v3); "
+                + (
+                    f"estimated δt = {tts.dt_s * 1e3:.2f} ± {tts.sigma_dt_s * 1e3:.2f} ms"
+                    if tts.observable
+                    else f"not observable (degenerate with q_VA for a constant-rate scan; the"
+                    f" tracker-derived rate varies by {100 * tts.rate_variation:.2f} % rms, mostly noise,"
+                    f" joint σ(δt) ≈ {tts.sigma_dt_s * 1e3:.3g} ms at best); q_VA is not corrected and"
+                    " its σ does not include this term"
+                )
+            ),
+        }
+    }
     win_info = {
         "n_stars": wins.n,
         "n_windows": len(wins),
@@ -434,10 +480,14 @@ def stage_alignment(run, geometry, cluster, tr, cfg, warnings):
         "cov_naive_windows_sigma_arcsec": (np.sqrt(np.diag(route.cov_naive)) / ARCSEC).tolist(),
         "time_s": t_win,
     }
-    return est, roll, roll_info, wins, q_sm, win_info
+    return est, roll, roll_info, wins, q_sm, win_info, sens
+
+
+Q_TA_BOUND_NOTE = "covariance of the mount solve (no independent bound)"
 
 
 def q_TA_estimates(cluster, inst):
+    """Per used head: q_TA with the mount solve's covariance (T axes); ``crlb`` None (no bound)."""
     out = []
     for k, idx in enumerate(cluster.used):
         q_TA = cluster.mounts.q_TA[k]
@@ -452,7 +502,7 @@ def q_TA_estimates(cluster, inst):
                 "A",
                 q_TA,
                 cov_T,
-                cov_T,
+                None,  # no independent bound: the mount solve's own covariance is all there is
                 q_nom if q_nom[0] >= 0 else -q_nom,
                 T_AXES,
             )

@@ -5,10 +5,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from boresight.attitude import compose, conj, relative_angle, rotate
+from boresight.attitude import compose, conj, dcm_from_quat, relative_angle, rotate, rotvec_from_quat
 from boresight.attitude.wahba import quest
 from boresight.calibration.windows import (
     MatchedTransits,
+    motion_compensation_cov,
     moving_windows,
     smooth_window_attitudes,
     window_errors,
@@ -130,3 +131,55 @@ def test_shuffled_input_gives_identical_windows(scenario):
 def test_bad_window_size(scenario, n):
     with pytest.raises(InputError):
         moving_windows(scenario.transits, scenario.cluster.q_AI, n)
+
+
+# ------------------------------------------------------------------ motion-compensation covariance
+SIGMA_A_FUSED = np.array([1.8, 1.8, 1.8]) * ARCSEC  # median fused 8 Hz σ of paper-acac's cluster
+
+
+def test_window_nees_with_realistic_cluster_noise():
+    """Window NEES ≈ 3 once the relative cluster error over the window (Eq. (2)) is in cov.
+
+    Sparse stars (20 per 100-s segment: 11-star windows span ~50 s) and the fused cluster noise of
+    paper-acac; 8 seeded runs. Measured: NEES 2.87 with the term (per axis z² 1.01, 0.97, 0.95),
+    33 with QUEST's centroid covariance alone.
+    """
+    nees, nees_c, z2 = [], [], []
+    for seed in range(8):
+        sc = acac.build(seed=seed, n_per_segment=20, sigma_A=SIGMA_A_FUSED)
+        w = moving_windows(sc.transits, sc.cluster, 11, condition_warn=None)
+        ok = w.valid
+        d = rotvec_from_quat(compose(sc.q_VI_true(w.t_c[ok]), conj(w.q_VI[ok])))
+        for P, acc in ((w.cov[ok], nees), (w.cov_centroid[ok], nees_c)):
+            acc.append(np.einsum("wi,wi->w", d, np.linalg.solve(P, d[..., None])[..., 0]))
+        z2.append(d**2 / np.diagonal(w.cov[ok], axis1=1, axis2=2))
+    assert 2.4 < np.mean(np.concatenate(nees)) < 3.6
+    assert np.mean(np.concatenate(nees_c)) > 10.0
+    assert np.all(np.abs(np.concatenate(z2).mean(axis=0) - 1.0) < 0.3)
+
+
+def test_motion_compensation_cov_against_the_dense_propagation():
+    """Eq. (2) against P_i (Σ_kl B_k Cov(Δ_k, Δ_l) B_lᵀ) P_i from the dense Cov(δa(t_k), δa(t_l))."""
+    sc = acac.build(seed=4, n_per_segment=10, sigma_A=SIGMA_A_FUSED)
+    tr = sc.transits
+    w = moving_windows(tr, sc.cluster, 5, condition_warn=None)
+    errors = sc.cluster.errors(tr.t_s)
+    got = motion_compensation_cov(tr, w, errors)
+    C = errors.cov()  # (K, K, 3, 3)
+    assert w.valid.sum() >= 5
+    for i in np.flatnonzero(w.valid):
+        c = w.center[i]
+        ks = range(w.start[i], w.stop[i])
+        C_VA = dcm_from_quat(compose(w.q_VI[i], conj(w.q_AI_c[i])))
+        B = {k: (np.eye(3) - np.outer(tr.u_V[k], tr.u_V[k])) @ C_VA / tr.sigma[k] ** 2 for k in ks}
+        X = np.zeros((3, 3))
+        for k in ks:
+            for m in ks:
+                cov_d = C[k, m] - C[k, c] - C[c, m] + C[c, c]  # Cov(δa_k − δa_c, δa_m − δa_c)
+                X += B[k] @ cov_d @ B[m].T
+        P = w.cov_centroid[i]
+        np.testing.assert_allclose(got[i], P @ X @ P, rtol=1e-8, atol=1e-6 * ARCSEC**2)
+    ok = w.valid
+    np.testing.assert_allclose(w.cov[ok], w.cov_centroid[ok] + got[ok], rtol=1e-12)
+    plain = moving_windows(tr, sc.cluster.q_AI, 5, condition_warn=None, cluster_errors=None)
+    np.testing.assert_array_equal(plain.cov, plain.cov_centroid)

@@ -63,6 +63,7 @@ from .windows import MatchedTransits, WindowAttitudes
 __all__ = [
     "AlignmentEstimate",
     "RollEstimate",
+    "TimeTagSensitivity",
     "alignment_from_windows",
     "ccd_roll_from_drift",
     "measurement_covariance",
@@ -70,6 +71,7 @@ __all__ = [
     "q_SA_from",
     "solve_alignment",
     "tangent_model",
+    "time_tag_sensitivity",
 ]
 
 
@@ -306,7 +308,8 @@ def alignment_from_windows(windows, transits, cluster, *, weighting="cov", error
     transits : MatchedTransits
     cluster : ClusterAttitudeModel
     weighting : {"cov", "equal"}
-        ``W_i = P̄ P_i⁻¹`` (inverse QUEST covariances) or equal weights ``I / n_windows``.
+        ``W_i = P̄ P_i⁻¹`` (inverse QUEST centroid covariances ``windows.cov_centroid``) or equal
+        weights ``I / n_windows``.
     errors : SmoothedAttitudeErrors, optional
         Precomputed cluster error model at the times of the usable transits.
 
@@ -324,7 +327,9 @@ def alignment_from_windows(windows, transits, cluster, *, weighting="cov", error
     if ok.size == 0:
         raise InputError("no valid window to combine (all windows unusable)")
     q_VA_i = compose(windows.q_VI[ok], conj(windows.q_AI_c[ok]))  # [SB] Sec. 6
-    P_i = windows.cov[ok]
+    # the QUEST gain (centroid part): T below propagates every cluster error, the windows'
+    # motion-compensation term included, so the windows' total ``cov`` must not be used here
+    P_i = windows.cov_centroid[ok]
     P_inv = np.linalg.inv(P_i)
     if weighting == "cov":
         P_bar = np.linalg.inv(P_inv.sum(axis=0))
@@ -369,6 +374,103 @@ def alignment_from_windows(windows, transits, cluster, *, weighting="cov", error
         dof=2 * int(use.size) - 3,
         n_used=int(use.size),
         n_windows=int(ok.size),
+    )
+
+
+@dataclass(frozen=True)
+class TimeTagSensitivity:
+    """Effect of a common star-tracker time-tag offset δt on q_VA, and whether the data resolve it.
+
+    Attributes
+    ----------
+    shift_per_s : ndarray, shape (3,)
+        The q_VA shift per second of offset [rad/s, V axes], estimate − truth as the rotation vector
+        ``rotvec(q_est ⊗ q_true⁻¹)``: ``+ω̄_V`` (the scan-mean rate in V).
+    omega_mean_V : ndarray, shape (3,)
+        Scan-mean cluster rate over the transits, rotated into V [rad/s].
+    rate_variation : float
+        RMS over the transits of ``|ω(t_k) − ω̄| / |ω̄|`` (what could separate δt from q_VA).
+    dt_s, sigma_dt_s : float
+        GLS estimate of δt [s] with q_VA solved jointly (4 parameters), and its 1σ [s].
+    observable : bool
+        ``sigma_dt_s <= observable_sigma_s``.
+    """
+
+    shift_per_s: np.ndarray
+    omega_mean_V: np.ndarray
+    rate_variation: float
+    dt_s: float
+    sigma_dt_s: float
+    observable: bool
+
+
+def time_tag_sensitivity(transits, cluster, q_VA, *, errors=None, observable_sigma_s=3e-3):
+    """How a tracker time-tag offset δt enters q_VA, and the data's own bound on δt.
+
+    With ``t_reported = t_true + δt`` for every head the cluster attitude used at t is the true one
+    at ``t − δt``: ``Ĉ_AI(t) = C_AI(t − δt) = (I + [ω_A(t) δt×]) C_AI(t)`` to first order, a cluster
+    error ``δa_k = ω_A(t_k) δt`` (convention of Eq. (1)). In Eq. (2) it enters as ``G_k C_VA δa_k``:
+    the constant part ``ω̄_V δt`` is a rotation about the scan axis and is *exactly* absorbed by q_VA
+    (a constant-rate scan cannot tell them apart): q_VA shifts by ``+ω̄_V δt`` (estimate − truth;
+    0.54" per 10 ms at 0.015°/s, measured 0.5399" on paper-acac). Only the rate variation
+    ``ω(t) − ω̄`` separates them. The augmented GLS ``y = [G, g] (δ, δt)``, ``g_k = G_k C_VA ω_A(t_k)``,
+    with Σ of Eq. (3) gives the joint estimate and its Fisher bound on δt.
+
+    Parameters
+    ----------
+    transits : MatchedTransits
+    cluster : ClusterAttitudeModel
+        Its smoother's rate ``omega(t)`` [rad/s, A axes] is the ω used. Where the true rate variation
+        is below the noise of that tracker-derived rate (paper-acac: 0.05"/s true against ~0.5"/s
+        rms), the regressor is mostly noise and ``sigma_dt_s`` is optimistic: a δt of 10 ms then moves
+        ``dt_s`` by far less than 10 ms (measured: 0.07 ms) — not observable either way.
+    q_VA : array_like, shape (4,)
+        The alignment estimate.
+    errors : SmoothedAttitudeErrors, optional
+        Cluster error model at the usable transits' times.
+    observable_sigma_s : float
+        δt counts as estimated when its 1σ is at most this [s] (default 3 ms: a 10 ms offset at 3σ).
+
+    Returns
+    -------
+    TimeTagSensitivity
+    """
+    _check_inputs(transits, cluster)
+    use = np.flatnonzero(transits.usable)
+    if use.size < 3:
+        raise InputError(f"the time-tag sensitivity needs at least 3 usable transits, got {use.size}")
+    t = transits.t_s[use]
+    sig = transits.sigma[use]
+    q = np.asarray(q_VA, dtype=np.float64)
+    C_VA = dcm_from_quat(q)
+    w_A = rotate(cluster.q_AI(t), transits.u_I[use])
+    p = rotate(q, w_A)
+    E, G = tangent_model(p)
+    y = np.einsum("kia,ki->ka", E, transits.u_V[use] - p).reshape(-1)
+    omega_A = np.asarray(cluster.smoother.omega(t), dtype=np.float64)
+    omega_bar = omega_A.mean(axis=0)
+    g = np.einsum("kaj,ij,ki->ka", G, C_VA, omega_A).reshape(-1, 1)
+    Gf = np.hstack([G.reshape(-1, 3), g])
+    if errors is None:
+        errors = cluster.errors(t)
+    factor = sla.cho_factor(measurement_covariance(G, sig, C_VA, errors), lower=True)
+    SiG = sla.cho_solve(factor, Gf)
+    J = Gf.T @ SiG
+    x = np.linalg.lstsq(J, SiG.T @ y, rcond=None)[0]
+    try:
+        sigma_dt = float(np.sqrt(np.linalg.inv(J)[3, 3]))
+    except np.linalg.LinAlgError:
+        sigma_dt = float("inf")
+    if not np.isfinite(sigma_dt):
+        sigma_dt = float("inf")
+    rel = np.linalg.norm(omega_A - omega_bar, axis=-1) / np.linalg.norm(omega_bar)
+    return TimeTagSensitivity(
+        shift_per_s=C_VA @ omega_bar,
+        omega_mean_V=C_VA @ omega_bar,
+        rate_variation=float(np.sqrt(np.mean(rel**2))),
+        dt_s=float(x[3]),
+        sigma_dt_s=sigma_dt,
+        observable=bool(sigma_dt <= observable_sigma_s),
     )
 
 

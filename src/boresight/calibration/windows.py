@@ -19,10 +19,26 @@ compensation needs only the *relative* cluster motion, not the alignment. Conseq
 :mod:`.alignment`): QUEST is rotation-equivariant, so ``q_VI(t_c) ⊗ conj(q_AI(t_c))`` equals the
 Wahba solution of the pairs ``(u_V,k, C_AI(t_k) u_I,k)`` of the window, independently of t_c.
 
-Each window's covariance is QUEST's (centroid noise only, V axes). The cluster-attitude error
-enters a window only through the *difference* δa(t_k) − δa(t_c) over the window span, which is
-small compared with the smoother's correlation time (a few s against ~15 s); it is not in the
-per-window covariance (it is in the alignment's, :mod:`.alignment`).
+Window covariance
+-----------------
+QUEST's covariance ``P_i = (Σ_k w_k (I − p_k p_kᵀ))⁻¹``, ``w_k = 1/σ_k²`` (``cov_centroid``) holds the
+centroid noise only. The smoothed cluster attitude enters a window through Eq. (1), and with the
+error convention ``C_est = (I + [δa×]) C_true`` a common error cancels: only the *relative* error
+``Δ_k = δa(t_k) − δa(t_c)`` (A axes) remains. It acts like a rotation error ``C_VA Δ_k`` of star k's
+reference vector, ``u_V,k − Ĉ_VI(t_c) u'_I,k = [p_k×] C_VA Δ_k``, so the linearised QUEST solution
+``δ_i = P_i Σ_k w_k (I − p_k p_kᵀ)(n_k + C_VA Δ_k)`` carries the extra term
+
+    Cov_Δ,i = P_i X_i P_i,   X_i = Cov(Σ_k B_ik Δ_k),   B_ik = w_k (I − p_k p_kᵀ) C_VA            (2)
+
+With the correlated error model of :mod:`.attitude_errors`, ``Δ_k = Σ_j (h_j(t_k) − h_j(t_c)) δa_j``
+is linear in the raw cluster errors δa_j (covariances P_j), so ``X_i = D_i P D_iᵀ`` with the sparse
+``D_i = Σ_k B_ik (h(t_k) − h(t_c))`` — an exact linear propagation, not a fudge factor. The window's
+``cov`` is ``P_i + Cov_Δ,i`` when a cluster error model is given (``cluster_errors``). The term
+grows with the window span: negligible for windows of a few seconds, dominant when sparse stars
+spread one window over tens of seconds (``p_k`` is taken as the measured ``u_V,k`` and ``C_VA`` as
+the window's own ``Ĉ_VI(t_c) Ĉ_AI(t_c)ᵀ``; both are right to arcseconds, a 1e-5 relative effect).
+The alignment's window route (:mod:`.alignment`) uses ``cov_centroid`` as the estimator's gain and
+propagates all cluster errors (absolute and relative) itself.
 
 Reliability
 -----------
@@ -33,15 +49,17 @@ Reliability
 """
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.stats import chi2 as chi2_dist
 
 from .._checks import as_float64, check_finite
 from ..attitude import (
     compose,
     conj,
+    dcm_from_quat,
     mrp_relative,
     quat_from_mrp_relative,
     rotate,
@@ -51,10 +69,12 @@ from ..attitude.wahba import DEFAULT_CONDITION_WARN, quest_ragged
 from ..errors import InputError
 from ..instruments import ccd_from_pixel, direction_V_from_pixel
 from ..smoothing import savgol_time
+from .attitude_errors import ClusterAttitudeModel, SmoothedAttitudeErrors
 
 __all__ = [
     "MatchedTransits",
     "WindowAttitudes",
+    "motion_compensation_cov",
     "moving_windows",
     "smooth_window_attitudes",
     "transits_from_registrations",
@@ -186,7 +206,10 @@ class WindowAttitudes:
     q_AI_c : ndarray, shape (W, 4)
         Smoothed cluster attitude at t_c (for the alignment route of :mod:`.alignment`).
     cov : ndarray, shape (W, 3, 3)
-        QUEST covariance [rad²] of q_VI, V axes (centroid noise).
+        Covariance [rad²] of q_VI, V axes: QUEST's plus the motion-compensation term of Eq. (2)
+        when a cluster error model was given (else equal to ``cov_centroid``).
+    cov_centroid : ndarray, shape (W, 3, 3)
+        QUEST's covariance (centroid noise only); the estimator's gain ``P_i``.
     chi2, dof : ndarray
         ``2 L`` and ``2 n_used − 3``.
     n_used : ndarray of int
@@ -205,6 +228,7 @@ class WindowAttitudes:
     q_VI: np.ndarray
     q_AI_c: np.ndarray
     cov: np.ndarray
+    cov_centroid: np.ndarray
     chi2: np.ndarray
     dof: np.ndarray
     n_used: np.ndarray
@@ -236,8 +260,91 @@ def _window_ranges(t, n, max_gap_s):
     return np.concatenate(starts).astype(np.int64), np.concatenate(stops).astype(np.int64)
 
 
+def motion_compensation_cov(transits, windows, cluster_errors):
+    """Eq. (2): covariance [rad², V axes] of each window from the relative cluster error Δ_k.
+
+    Parameters
+    ----------
+    transits : MatchedTransits
+        The transits the windows were built on.
+    windows : WindowAttitudes
+        Their window attitudes (``q_VI``, ``q_AI_c``, ``cov_centroid``, ranges).
+    cluster_errors : SmoothedAttitudeErrors
+        The cluster error model at ``transits.t_s`` (all K transits, in order).
+
+    Returns
+    -------
+    ndarray, shape (W, 3, 3)
+        ``P_i D_i P D_iᵀ P_i`` for the valid windows, NaN for the others.
+    """
+    tr, w = transits, windows
+    if not isinstance(cluster_errors, SmoothedAttitudeErrors):
+        raise InputError(
+            f"cluster_errors must be SmoothedAttitudeErrors, got {type(cluster_errors).__name__}"
+        )
+    K, W = len(tr), len(w)
+    H = cluster_errors.H
+    if H.shape[0] != K:
+        raise InputError(f"cluster_errors must be at the {K} transit times, got {H.shape[0]} query times")
+    out = np.full((W, 3, 3), np.nan)
+    ok = np.flatnonzero(w.valid)
+    if ok.size == 0:
+        return out
+    lengths = w.stop[ok] - w.start[ok]
+    win = np.repeat(np.arange(ok.size), lengths)
+    offs = np.concatenate([[0], np.cumsum(lengths)])
+    k_of = w.start[ok][win] + (np.arange(offs[-1]) - offs[win])
+    C_VA = dcm_from_quat(compose(w.q_VI[ok], conj(w.q_AI_c[ok])))  # (nw, 3, 3)
+    p = tr.u_V[k_of]
+    wt = np.where(tr.usable[k_of], 1.0 / tr.sigma[k_of] ** 2, 0.0)
+    proj = np.eye(3) - p[:, :, None] * p[:, None, :]
+    B = wt[:, None, None] * (proj @ C_VA[win])  # (L, 3, 3) B_ik
+    B_sum = np.zeros((ok.size, 3, 3))
+    np.add.at(B_sum, win, B)
+    # Q (3 nw × 3K): blocks B_ik at (i, k) and −Σ_k B_ik at (i, c_i): D = Q (H ⊗ I₃)
+    blk_rows = np.concatenate([win, np.arange(ok.size)])
+    blk_cols = np.concatenate([k_of, w.center[ok]])
+    blocks = np.concatenate([B, -B_sum])
+    ii = (3 * blk_rows[:, None, None] + np.arange(3)[None, :, None]) + np.zeros((1, 1, 3), dtype=np.int64)
+    jj = (3 * blk_cols[:, None, None] + np.arange(3)[None, None, :]) + np.zeros((1, 3, 1), dtype=np.int64)
+    Q = sp.csr_matrix((blocks.ravel(), (ii.ravel(), jj.ravel())), shape=(3 * ok.size, 3 * K))
+    D = (Q @ sp.kron(H, sp.eye(3), format="csr")).tocsr()
+    DP = (D @ cluster_errors._P_block()).tocsr()
+    X = np.empty((ok.size, 3, 3))
+    for a in range(3):
+        for b in range(3):
+            X[:, a, b] = np.asarray(DP[a::3].multiply(D[b::3]).sum(axis=1)).ravel()
+    P_i = w.cov_centroid[ok]
+    cov = P_i @ X @ P_i
+    out[ok] = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    return out
+
+
+def _cluster_errors_of(q_AI, cluster_errors):
+    """The ClusterAttitudeModel whose errors enter Eq. (2), or None (see :func:`moving_windows`)."""
+    if cluster_errors is None or cluster_errors is False:
+        return None
+    if isinstance(cluster_errors, str) and cluster_errors == "auto":
+        owner = q_AI if isinstance(q_AI, ClusterAttitudeModel) else getattr(q_AI, "__self__", None)
+        return owner if isinstance(owner, ClusterAttitudeModel) else None
+    if not isinstance(cluster_errors, ClusterAttitudeModel):
+        raise InputError(
+            "cluster_errors must be 'auto', None or a ClusterAttitudeModel,"
+            f" got {type(cluster_errors).__name__}"
+        )
+    return cluster_errors
+
+
 def moving_windows(
-    transits, q_AI, n=11, *, max_gap_s=30.0, alpha=1e-3, method="quest", condition_warn=DEFAULT_CONDITION_WARN
+    transits,
+    q_AI,
+    n=11,
+    *,
+    max_gap_s=30.0,
+    alpha=1e-3,
+    method="quest",
+    condition_warn=DEFAULT_CONDITION_WARN,
+    cluster_errors="auto",
 ):
     """Moving-window QUEST attitudes of the telescope CCD frame ([SB] Sec. 5).
 
@@ -245,7 +352,7 @@ def moving_windows(
     ----------
     transits : MatchedTransits
         Sorted identified transits.
-    q_AI : callable
+    q_AI : callable or ClusterAttitudeModel
         ``t (K,) → (K, 4)``: the smoothed cluster attitude (e.g. ``ClusterAttitudeModel.q_AI``).
     n : int
         Stars per window (odd, ≥ 3).
@@ -258,6 +365,10 @@ def moving_windows(
         Wahba solver.
     condition_warn : float or None
         GeometryWarning above this twist/tilt σ ratio (RELIABILITY 15; None: silent).
+    cluster_errors : "auto", None or ClusterAttitudeModel
+        The error model whose relative errors over each window enter ``cov`` (Eq. (2)). "auto":
+        that of ``q_AI`` when it is a ClusterAttitudeModel or its bound ``q_AI`` method (a plain
+        callable has none); None: centroid noise only (``cov == cov_centroid``).
 
     Returns
     -------
@@ -269,6 +380,9 @@ def moving_windows(
         raise InputError(f"the window size n must be an odd integer ≥ 3, got {n!r}")
     if not (0.0 < alpha < 1.0):
         raise InputError(f"alpha must be in (0, 1), got {alpha!r}")
+    model = _cluster_errors_of(q_AI, cluster_errors)
+    if isinstance(q_AI, ClusterAttitudeModel):
+        q_AI = q_AI.q_AI
     tr = transits
     start, stop = _window_ranges(tr.t_s, int(n), max_gap_s)
     center = (start + stop - 1) // 2
@@ -309,7 +423,7 @@ def moving_windows(
     with np.errstate(invalid="ignore"):
         limit = np.where(dof > 0, chi2_dist.ppf(1.0 - alpha, np.maximum(dof, 1)), np.nan)
         flagged_mask = valid & (dof > 0) & (chi2 > limit)
-    return WindowAttitudes(
+    out = WindowAttitudes(
         n=int(n),
         start=start,
         stop=stop,
@@ -318,6 +432,7 @@ def moving_windows(
         q_VI=q,
         q_AI_c=q_AI_c,
         cov=cov,
+        cov_centroid=cov,
         chi2=chi2,
         dof=dof,
         n_used=n_used,
@@ -326,6 +441,10 @@ def moving_windows(
         unusable=tuple(int(i) for i in np.flatnonzero(~valid)),
         flagged=tuple(int(i) for i in np.flatnonzero(flagged_mask)),
     )
+    if model is None or W == 0:
+        return out
+    extra = motion_compensation_cov(tr, out, model.errors(tr.t_s))
+    return replace(out, cov=np.where(valid[:, None, None], cov + np.nan_to_num(extra), cov))
 
 
 def smooth_window_attitudes(windows, *, window=11, order=2, max_gap_s=30.0):
