@@ -157,6 +157,7 @@ def _parser():
     sim.set_defaults(func=_simulate)
     __import__("boresight.studies.cli", fromlist=["add_study_parser"]).add_study_parser(sub)  # issue 6
     __import__("boresight.reconstruct", fromlist=["x"]).add_reconstruct_parser(sub)  # issue 7
+    __import__("boresight.refine", fromlist=["x"]).add_refine_parser(sub)  # issue 7
     return parser
 
 

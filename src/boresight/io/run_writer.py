@@ -2,7 +2,9 @@
 
 :func:`write_run` writes the files of a :class:`~boresight.simulation.run.SimulationResult`, every
 one atomically; :func:`simulate_to_dir` simulates and writes. ``truth.json`` is written apart from
-the telemetry: nothing in the calibration reads it.
+the telemetry: nothing in the calibration reads it. A run with a polygon pass (``scenario.polygon``)
+also gets ``ground_points.csv`` and ``ground_transits.csv`` (:mod:`boresight.io.ground_files`), its
+orbit tables run on to the end of the pass's tracker data, and ``truth.json`` gets a ``polygon`` key.
 """
 
 import json
@@ -22,7 +24,7 @@ from ..simulation.run import simulate
 from ..sky import write_csv
 from .telemetry import write_star_trackers_csv, write_telescope_stars_csv
 
-__all__ = ["RUN_FILES", "instrument_toml", "simulate_to_dir", "truth_document", "write_run"]
+__all__ = ["POLYGON_FILES", "RUN_FILES", "instrument_toml", "simulate_to_dir", "truth_document", "write_run"]
 
 RUN_FILES = (
     "instrument.toml",
@@ -35,6 +37,10 @@ RUN_FILES = (
     "truth.json",
 )
 """Files of a run directory (``orbit.oem`` too when ``[orbit] write_oem``)."""
+POLYGON_FILES = ("ground_points.csv", "ground_transits.csv")
+"""Further files of a run with a polygon pass."""
+POLYGON_TRUTH_RATE_HZ = 10.0
+"""Sampling of the pass's true attitude in truth.json ``polygon.attitude``."""
 
 
 def _toml_value(v):
@@ -234,7 +240,90 @@ def truth_document(result):
         },
         "faults": result.faults,
         "statistics": result.info,
+    } | ({} if result.polygon is None else {"polygon": _polygon_truth(result)})
+
+
+def _polygon_truth(result):
+    from ..constants import DEG
+
+    poly = result.polygon
+    scan, reg = poly.scan, poly.registrations
+    t0, t1 = poly.t_trackers_s
+    k = np.arange(math.floor((t1 - t0) * POLYGON_TRUTH_RATE_HZ + 1e-9) + 1)
+    t = t0 + k / POLYGON_TRUTH_RATE_HZ
+    tr = reg.truth
+    d = rotvec_from_quat(compose(poly.q_VA_warm, conj(poly.q_VA_cold)))
+    return {
+        "scan": {
+            "lat_deg": scan.lat / DEG,
+            "lon_deg": scan.lon / DEG,
+            "height_m": scan.height,
+            "azimuth_deg": scan.azimuth / DEG,
+            "t_start_s": scan.t_start_s,
+            "duration_s": scan.duration_s,
+            "line_period_s": scan.line_period_s,
+        },
+        "t_trackers_s": list(poly.t_trackers_s),
+        "warm_shift_arcsec": list(result.world.scenario.polygon.warm_shift_arcsec),
+        "q_VB_cold": _q(poly.q_VB_cold),
+        "q_VB_warm": _q(poly.q_VB_warm),
+        "q_VA_cold": _q(poly.q_VA_cold),
+        "q_VA_warm": _q(poly.q_VA_warm),
+        "warm_minus_cold_V_arcsec": (d / ARCSEC).tolist(),
+        "attitude": {
+            "rate_hz": POLYGON_TRUTH_RATE_HZ,
+            "t_s": t.tolist(),
+            "q_BI": poly.q_BI(t).tolist(),
+            "q_VI": poly.q_VI(t).tolist(),
+            "omega_VI_V_rad_s": poly.omega_VI_V(t).tolist(),
+        },
+        "registrations": {
+            "point_id": [int(x) for x in reg.point_id],
+            "t_s": tr.t_s.tolist(),
+            "t_enter_s": tr.t_enter_s.tolist(),
+            "column_px": tr.column_px.tolist(),
+            "drift_px": tr.drift_px.tolist(),
+            "range_m": tr.range_m.tolist(),
+            "X_E_m": tr.X_E.tolist(),
+        },
+        "lost": dict(reg.lost),
+        "n_candidates": int(reg.n_candidates),
+        "image_motion": dict(poly.image_motion),
     }
+
+
+def _orbit_times(sc, result):
+    step = sc.orbit.sample_step_s
+    T = sc.scan.duration_s
+    if result.polygon is not None:
+        T = max(T, result.polygon.t_trackers_s[1])
+    k = np.arange(math.floor(T / step + 1e-9) + 1)
+    t_orb = k * step
+    if t_orb[-1] < T:
+        t_orb = np.append(t_orb, T)
+    return t_orb
+
+
+def _write_polygon(result, run):
+    from .ground_files import write_ground_points_csv, write_ground_transits_csv
+
+    w, poly = result.world, result.polygon
+    p = w.scenario.polygon
+    return [
+        write_ground_points_csv(run / "ground_points.csv", poly.points, position_sigma_m=p.position_sigma_m),
+        write_ground_transits_csv(
+            run / "ground_transits.csv",
+            w.epoch,
+            poly.registrations,
+            centroid_sigma_arcsec=p.centroid_sigma_arcsec,
+            drift_sigma_px=w.scenario.noise.drift_sigma_px,
+            line_period_s=poly.scan.line_period_s,
+            pass_start_s=poly.scan.t_start_s,
+            pass_duration_s=poly.scan.duration_s,
+            chip_columns=w.geometry.chip_columns,
+            tdi_stages=w.geometry.tdi_stages,
+        ),
+    ]
 
 
 def write_run(result, run_dir):
@@ -245,13 +334,7 @@ def write_run(result, run_dir):
     run.mkdir(parents=True, exist_ok=True)
     paths = [run / "instrument.toml"]
     write_text_atomic(paths[-1], instrument_toml(result))
-    step = sc.orbit.sample_step_s
-    T = sc.scan.duration_s
-    k = np.arange(math.floor(T / step + 1e-9) + 1)
-    t_orb = k * step
-    if t_orb[-1] < T:
-        t_orb = np.append(t_orb, T)
-    table = tabulate(w.orbit, t_orb)
+    table = tabulate(w.orbit, _orbit_times(sc, result))
     paths.append(write_orbit_csv(run / "orbit.csv", table, object_name=sc.scenario.name))
     if sc.orbit.write_oem:
         paths.append(
@@ -286,6 +369,8 @@ def write_run(result, run_dir):
         )
     )
     paths.append(write_csv(run / "catalog.csv", result.catalog, name=result.catalog.name))
+    if result.polygon is not None:
+        paths += _write_polygon(result, run)
     paths.append(write_text_atomic(run / "scenario.toml", sc.text))
     paths.append(write_text_atomic(run / "seed", f"{w.seed}\n"))
     doc = truth_document(result)

@@ -4,7 +4,10 @@ A scenario says everything the simulator needs: epoch and seed, orbit, the ACAC 
 residual motion, the cover schedule, the telescope, the star trackers, the true misalignments, the
 noise, the catalog and optional faults. :func:`load_scenario` takes a path or the name of a built-in
 scenario (``paper-acac``: DESIGN §5's reference scenario, a package resource whose comments explain
-the geometry); :func:`parse_scenario` takes the text.
+the geometry; ``paper-earth-polygon``: the same calibration followed by an Earth-observation pass,
+[SB] Sec. 7); :func:`parse_scenario` takes the text. The optional ``[polygon]`` section
+(:class:`PolygonSpec`) adds a programmed polygon pass after the ACAC scan; without it
+``Scenario.polygon`` is None.
 
 Rules (STYLE §4, §8)
 --------------------
@@ -31,6 +34,7 @@ from ..errors import ParseError
 
 __all__ = [
     "BUILTIN_SCENARIOS",
+    "POLYGON_TRACKER_MARGIN_S",
     "CatalogSpec",
     "CoverSpec",
     "DropoutSpec",
@@ -38,6 +42,7 @@ __all__ = [
     "GapSpec",
     "NoiseSpec",
     "OrbitSpec",
+    "PolygonSpec",
     "ResidualSpec",
     "ScanSpec",
     "Scenario",
@@ -50,8 +55,12 @@ __all__ = [
     "parse_scenario",
 ]
 
-BUILTIN_SCENARIOS = ("paper-acac",)
+BUILTIN_SCENARIOS = ("paper-acac", "paper-earth-polygon")
 """Names accepted by :func:`load_scenario` instead of a path (files in ``boresight/simulation/data``)."""
+
+POLYGON_TRACKER_MARGIN_S = 20.0
+"""The star trackers of a polygon pass run this long [s] before and after the programmed interval
+(so that the cluster smoother's window, 121 samples = 15 s at 8 Hz, fits around every transit)."""
 
 _UNITS = (
     "s",
@@ -323,9 +332,44 @@ class FaultSpec:
 
 
 @dataclass(frozen=True)
+class PolygonSpec:
+    """``[polygon]``: an Earth-observation pass after the ACAC scan ([SB] Sec. 7), optional.
+
+    The strip is centred on the ground track at ``t_mid_s``
+    (:func:`~boresight.simulation.programmed_motion.pass_under_track`), offset ``cross_track_m``,
+    unless ``start_lat_deg``/``start_lon_deg``/``azimuth_deg`` give it explicitly (then
+    ``t_mid_s − duration_s/2`` is the start time). Reference points come from ``points_csv``
+    (:func:`~boresight.simulation.ground_points.read_reference_points_csv`, relative to the scenario
+    file) or are drawn from the seed (``n_points`` over ±``half_width_m``). ``warm_shift_arcsec`` is
+    the true warm-minus-cold rotation of q_VA (V axes). The star trackers run over the programmed
+    interval widened by :data:`POLYGON_TRACKER_MARGIN_S` on each side, which must start after the
+    ACAC scan ends (``t_s`` counts from the one scenario epoch for both).
+    """
+
+    t_mid_s: float = _f(3800.0, lo=-1e7, hi=1e7)
+    duration_s: float = _f(20.0, lo=0.0, lo_open=True, hi=600.0)
+    line_period_ms: float = _f(0.25, lo=0.0, lo_open=True, hi=100.0)
+    cross_track_m: float = _f(2000.0, lo=-1e6, hi=1e6)
+    start_lat_deg: float | None = _f(None, lo=-90.0, hi=90.0)
+    start_lon_deg: float | None = _f(None, lo=-360.0, hi=360.0)
+    azimuth_deg: float | None = _f(None, lo=-360.0, hi=360.0)
+    height_m: float = _f(0.0, lo=-1e4, hi=1e5)
+    knot_step_s: float = _f(0.5, lo=0.0, lo_open=True, hi=10.0)
+    points_csv: str = _f("", kind="str")
+    n_points: int = _f(60, kind="int", lo=0, hi=100000)
+    half_width_m: float = _f(5000.0, lo=0.0, hi=1e5)
+    height_sigma_m: float = _f(30.0, lo=0.0, hi=1e4)
+    cloud_fraction: float = _f(0.2, lo=0.0, hi=1.0)
+    centroid_sigma_arcsec: float = _f(0.3, lo=0.0, hi=3600.0)
+    position_sigma_m: float = _f(0.3, lo=0.0, hi=1e4)
+    warm_shift_arcsec: tuple = _f([3.0, -3.5, 2.0], kind="floats", n=3, lo=-3600.0, hi=3600.0)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: one frozen dataclass per TOML section, plus where it came from.
 
+    ``polygon`` is None unless the file has a ``[polygon]`` section (an Earth-observation pass).
     ``text`` is the TOML text as read (copied into the run directory) and ``source`` the file
     path or ``builtin:NAME``.
     """
@@ -340,6 +384,7 @@ class Scenario:
     truth: TruthSpec = _table(TruthSpec)  # noqa: RUF009 (a dataclasses.field)
     catalog: CatalogSpec = _table(CatalogSpec)  # noqa: RUF009 (a dataclasses.field)
     faults: FaultSpec = _table(FaultSpec)  # noqa: RUF009 (a dataclasses.field)
+    polygon: PolygonSpec | None = field(default=None, metadata={"kind": "table", "cls": PolygonSpec})
     text: str = field(default="", metadata={"kind": "internal"})
     source: str = field(default="", metadata={"kind": "internal"})
 
@@ -531,6 +576,25 @@ def _cross_checks(ctx, sc):
                 raise ctx.error(f"faults.{name}[{i}].head", f"head must be 0..{n - 1} (0-based)")
     if sc.catalog.source == "csv" and not sc.catalog.path:
         raise ctx.error("catalog.path", 'source = "csv" needs path = "FILE.csv"')
+    if sc.polygon is not None:
+        _polygon_checks(ctx, sc)
+
+
+def _polygon_checks(ctx, sc):
+    """Constraints of ``[polygon]``: explicit start all or none, enough points, after the ACAC scan."""
+    p = sc.polygon
+    explicit = [p.start_lat_deg, p.start_lon_deg, p.azimuth_deg]
+    if any(v is not None for v in explicit) and not all(v is not None for v in explicit):
+        raise ctx.error("polygon.start_lat_deg", "give start_lat_deg, start_lon_deg and azimuth_deg together")
+    if not p.points_csv and p.n_points < 3:
+        raise ctx.error("polygon.n_points", "the backward intersection needs ≥ 3 reference points")
+    start = p.t_mid_s - 0.5 * p.duration_s - POLYGON_TRACKER_MARGIN_S
+    if start < sc.scan.duration_s:
+        raise ctx.error(
+            "polygon.t_mid_s",
+            f"the pass (trackers from t = {start:g} s, {POLYGON_TRACKER_MARGIN_S:g} s before the programmed"
+            f" interval) must start after the ACAC scan ends at {sc.scan.duration_s:g} s; raise t_mid_s",
+        )
 
 
 def parse_scenario(text, *, source="<string>"):

@@ -1,0 +1,382 @@
+"""``boresight refine``: the "warm" alignment from a polygon pass and the warm-minus-cold test ([SB] Sec. 7).
+
+:func:`refine_run` reads a run directory (``instrument.toml``, ``star_trackers.csv``, the orbit,
+``ground_points.csv`` and ``ground_transits.csv``; formats in ``docs/formats.md``) and a calibration
+report directory (``alignment.apm``: the cold q_VA with its covariance and each head's q_TA;
+``result.json`` when present for the cluster settings the calibration used), then
+
+1. the cluster attitude over the pass from the trackers with the **calibrated** mounts: the heads'
+   samples within ``margin_s`` of the first and last ground transit, resampled onto the union of their
+   tags (:func:`~boresight.calibration.resample_heads`), fused with full 3x3 weights
+   (:func:`~boresight.calibration.fuse_heads`), the stretches of ≥ ``smoother_window`` fused samples
+   smoothed with their error model (:class:`~boresight.calibration.attitude_errors.ClusterAttitudeModel`)
+   — the steps of :func:`boresight.calibration.reconstruction.reconstruct_attitude`, which keeps no model;
+2. the ground transits as matched pairs (:func:`~boresight.calibration.ground_resection.ground_transits`:
+   nominal CCD geometry, apparent directions of the surveyed points with light time and aberration);
+3. the backward intersection :func:`~boresight.calibration.ground_resection.ground_resection` (moving
+   windows, direct GLS warm q_VA with the honest covariance, warm minus cold with χ²(3) and p-value),
+
+and writes ``OUT_DIR/result.json`` (format ``boresight-refine`` 1 under the report convention header,
+:mod:`boresight.io.report`) and ``OUT_DIR/alignment.apm`` with the warm q_VA (covariance in the
+``boresight:`` comments) and the calibration's q_TA blocks unchanged, so that
+``boresight reconstruct RUN_DIR --calibration OUT_DIR`` restores the attitude with the warm alignment.
+Both atomically, numbers exact; no clock is read (``creation_date`` defaults to the run epoch).
+
+Notes
+-----
+* Only the weakly observed axis: on one pass over a ~11 km line the turn about v1 (roll) is resolved
+  to several arcsec, the tilts of v1 to tenths (``sigma_arcsec`` per V axis in result.json).
+  The ratio of the largest to the smallest covariance eigenvalue is reported, with a warning above
+  ``condition_warn`` (RELIABILITY 15).
+* Not in the covariance (pass systematics): orbit errors, Earth orientation (zero dut1 and polar
+  motion unless given), a time-tag offset between telescope and trackers, datum errors of the polygon.
+"""
+
+import dataclasses
+import pathlib
+
+import numpy as np
+
+from .constants import ARCSEC, DEG
+from .errors import InputError, ParseError
+
+__all__ = ["REFINE_FORMAT", "RefineOutcome", "add_refine_parser", "refine_run"]
+
+REFINE_FORMAT = "boresight-refine"
+_AXES = ("v1 (roll about the line of sight)", "v2", "v3")
+
+
+@dataclasses.dataclass(frozen=True)
+class RefineOutcome:
+    """What :func:`refine_run` computed and wrote.
+
+    Attributes
+    ----------
+    resection : boresight.calibration.ground_resection.GroundResection
+    q_VA_cold, cov_cold : ndarray
+        The calibration's q_VA and covariance [rad², V axes].
+    body : dict
+        The ``result.json`` body.
+    paths : tuple of str
+        Files written.
+    """
+
+    resection: object
+    q_VA_cold: np.ndarray
+    cov_cold: np.ndarray
+    body: dict
+    paths: tuple
+
+
+def _pass_cluster(st, inst, q_TA, settings, t_lo, t_hi):
+    """Smoothed cluster model over [t_lo, t_hi] from the heads with a calibrated mount."""
+    from .calibration import fuse_heads, resample_heads
+    from .calibration.attitude_errors import ClusterAttitudeModel
+    from .calibration.reconstruction import _long_runs
+
+    use, excluded, t_h, q_h, v_h = [], [], [], [], []
+    for h in st.heads:
+        sel = (h.t_s >= t_lo) & (h.t_s <= t_hi)
+        if h.index not in q_TA:
+            excluded.append((h.index, "no_calibrated_mount"))
+        elif not np.any(h.use[sel]):
+            excluded.append((h.index, "never_valid_in_pass"))
+        else:
+            use.append(h)
+            t_h.append(h.t_s[sel])
+            q_h.append(h.q_TI[sel])
+            v_h.append(h.use[sel])
+    if len(use) < 2:
+        raise InputError(
+            f"{len(use)} head(s) valid during the pass with a calibrated mount (excluded: {excluded}); "
+            "the cluster attitude needs two"
+        )
+    specs = [inst.head(h.index) for h in use]
+    gap, window, order = (
+        settings["max_gap_s"],
+        int(settings["smoother_window"]),
+        int(settings["smoother_order"]),
+    )
+    t = np.unique(np.concatenate(t_h))
+    q, v, _ = resample_heads(t_h, q_h, v_h, t, max_gap=gap, max_rate=settings["max_rate_deg_s"] * DEG)
+    fused = fuse_heads(
+        q,
+        v,
+        np.array([q_TA[h.index] for h in use]),
+        np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC,
+        np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC,
+    )
+    keep = _long_runs(t, fused.valid, gap, window)
+    if not keep.any():
+        raise InputError(
+            f"no stretch of >= {window} fused samples around the pass (t = {t_lo:g} .. {t_hi:g} s): "
+            "the cluster smoother cannot run"
+        )
+    model = ClusterAttitudeModel(
+        t[keep], fused.q_AI[keep], fused.cov[keep], window=window, order=order, max_gap=gap
+    )
+    info = {
+        "heads_used": [h.index for h in use],
+        "heads_excluded": [{"head": p, "reason": r} for p, r in excluded],
+        "samples_in": int(t.size),
+        "samples_fused": int(keep.sum()),
+        "t_span_s": [float(t[keep][0]), float(t[keep][-1])],
+        "fusion_chi2_per_dof": float(np.nansum(fused.chi2) / max(1, int(np.sum(fused.dof)))),
+    }
+    return model, info
+
+
+def _estimate(q, cov, q_ref=None):
+    from .attitude import canonical, compose, conj, rotvec_from_quat
+
+    out = {
+        "q": canonical(np.asarray(q)).tolist(),
+        "cov_rad2": np.asarray(cov).tolist(),
+        "sigma_arcsec": (np.sqrt(np.diag(cov)) / ARCSEC).tolist(),
+        "axes": list(_AXES),
+    }
+    if q_ref is not None:
+        out["rotvec_from_cold_arcsec"] = (rotvec_from_quat(compose(q, conj(q_ref))) / ARCSEC).tolist()
+    return out
+
+
+def refine_run(
+    run_dir,
+    calibration_dir,
+    out_dir,
+    *,
+    n_window=5,
+    method="gls",
+    alpha=0.01,
+    margin_s=30.0,
+    condition_warn=1.0e3,
+    creation_date=None,
+):
+    """Warm q_VA from the run's polygon pass and the calibration's cold q_VA (module docstring).
+
+    Parameters
+    ----------
+    run_dir : path-like
+        Run directory with ``ground_points.csv`` and ``ground_transits.csv``.
+    calibration_dir : path-like
+        Report of ``boresight calibrate`` (``alignment.apm``, optionally ``result.json``).
+    out_dir : path-like
+        Directory to write (created).
+    n_window : int
+        Reference points per moving window (odd, ≥ 3).
+    method : {"gls", "wls", "windows"}
+        Warm estimator (:func:`~boresight.calibration.ground_resection.ground_resection`).
+    alpha : float
+        Significance level of the warm-minus-cold test.
+    margin_s : float
+        Tracker data used this far [s] before the first and after the last ground transit.
+    condition_warn : float
+        Warn when the warm covariance's eigenvalue ratio exceeds this.
+    creation_date : str, optional
+        ``CREATION_DATE`` of the APM (default: the run epoch to the second).
+
+    Returns
+    -------
+    RefineOutcome
+
+    Raises
+    ------
+    ParseError
+        A missing, malformed or inconsistent input file.
+    InputError
+        Unusable input (fewer than 3 registered points, fewer than two heads during the pass ...).
+    """
+    from .attitude import canonical
+    from .calibration.ground_resection import ground_resection, ground_transits
+    from .io.apm import ApmQuaternion, AttitudeParameterMessage, read_apm, write_apm
+    from .io.ground_files import read_ground_points, read_ground_transits
+    from .io.report import ReportHeader, write_result_json
+    from .io.run_reader import read_run
+    from .pipeline_stages import nominal_geometry
+    from .reconstruct import _calibration
+
+    run = pathlib.Path(run_dir)
+    if not run.is_dir():
+        raise ParseError("not a run directory", path=run)
+    for name in ("ground_points.csv", "ground_transits.csv"):
+        if not (run / name).is_file():
+            raise ParseError(
+                "missing file of a polygon pass (simulate a scenario with [polygon])", path=run / name
+            )
+    data = read_run(run, sort=True, dedupe=True)
+    inst = data.instrument
+    points = read_ground_points(run / "ground_points.csv")
+    gt = read_ground_transits(
+        run / "ground_transits.csv",
+        chip_columns=inst.telescope.chip_columns,
+        tdi_stages=inst.telescope.tdi_stages,
+        sort=True,
+    )
+    if gt.epoch != inst.epoch:
+        raise ParseError(
+            f"epoch {gt.epoch.iso(9)} differs from {inst.path}'s {inst.epoch.iso(9)}",
+            path=gt.path,
+            line=gt.header_lines.get("epoch"),
+            field="epoch",
+        )
+    if len(gt) == 0:
+        raise InputError(f"{gt.path}: no ground registrations (all points lost?): nothing to intersect")
+    reg = gt.registrations(points)
+    q_VA_cold, cov_cold, q_TA, settings = _calibration(calibration_dir)
+    t_lo, t_hi = float(gt.t_s[0]) - float(margin_s), float(gt.t_s[-1]) + float(margin_s)
+    model, cl_info = _pass_cluster(data.star_trackers, inst, q_TA, settings, t_lo, t_hi)
+    geometry = nominal_geometry(inst)
+    tr = ground_transits(
+        reg,
+        geometry.nominal(),
+        points.points,
+        data.orbit,
+        inst.epoch,
+        drift_sigma_px=gt.drift_sigma_px,
+        position_sigma_m=points.position_sigma_m,
+    )
+    res = ground_resection(
+        tr,
+        model,
+        q_VA_cold=q_VA_cold,
+        cov_cold=cov_cold,
+        n_window=n_window,
+        method=method,
+        alpha=alpha,
+        condition_warn=None,
+    )
+    warm, d = res.warm, res.difference
+    ev = np.linalg.eigvalsh(warm.cov)
+    ratio = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
+    warnings = []
+    if not ratio <= condition_warn:
+        warnings.append(
+            f"warm q_VA: covariance eigenvalue ratio {ratio:.3g} > {condition_warn:g} (one pass resolves "
+            "the turn about v1 weakly); check sigma_arcsec per axis before using that component"
+        )
+    n_win_valid = int(np.count_nonzero(res.windows.valid))
+    body = {
+        "format_name": REFINE_FORMAT,
+        "run_dir": str(run),
+        "calibration_dir": str(calibration_dir),
+        "config": {
+            "n_window": int(n_window),
+            "method": method,
+            "alpha": float(alpha),
+            "margin_s": float(margin_s),
+            "condition_warn": float(condition_warn),
+            "cluster": {
+                k: settings[k] for k in ("max_gap_s", "max_rate_deg_s", "smoother_window", "smoother_order")
+            },
+            "cluster_settings_source": settings["source"],
+        },
+        "estimates": {
+            "q_VA_warm": _estimate(warm.q_VA, warm.cov, q_VA_cold)
+            | {"method": warm.method, "chi2": float(warm.chi2), "dof": int(warm.dof)},
+            "q_VA_warm_windows": None
+            if res.warm_windows is None
+            else _estimate(res.warm_windows.q_VA, res.warm_windows.cov, q_VA_cold),
+            "q_VA_cold": _estimate(q_VA_cold, cov_cold),
+        },
+        "warm_minus_cold": {
+            "delta_V_arcsec": d.delta_arcsec.tolist(),
+            "sigma_arcsec": d.sigma_arcsec.tolist(),
+            "cov_rad2": d.cov.tolist(),
+            "angle_arcsec": d.angle_arcsec,
+            "chi2": float(d.chi2),
+            "dof": int(d.dof),
+            "p_value": float(d.p_value),
+            "alpha": float(d.alpha),
+            "significant": d.significant,
+        },
+        "covariance_eigenvalue_ratio": ratio,
+        "counts": {
+            "reference_points": len(points.points),
+            "transits_in": len(gt),
+            "transits_used": int(res.n_points),
+            "windows": len(res.windows),
+            "windows_valid": n_win_valid,
+        },
+        "cluster": cl_info,
+        "accounting": {
+            "ground_points": points.accounting.as_dict(),
+            "ground_transits": gt.accounting.as_dict(),
+        },
+        "warnings": warnings,
+    }
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    header = ReportHeader(epoch=inst.epoch.iso(9), time_scale=inst.time_scale)
+    paths = [str(write_result_json(out / "result.json", body, header=header))]
+    cold_apm = read_apm(pathlib.Path(calibration_dir) / "alignment.apm")
+    rot = [
+        ApmQuaternion(
+            "V", "A", tuple(canonical(warm.q_VA)), warm.cov,
+            (f"warm q_VA from {res.n_points} ground points ({warm.method})",),
+        )
+    ]  # fmt: skip
+    rot += [r for r in cold_apm.rotations if r.frame.startswith("T") and r.relative_to == "A"]
+    ep = inst.epoch.iso(9).rstrip("Z")
+    msg = AttitudeParameterMessage(
+        epoch=ep,
+        time_system=inst.time_scale,
+        creation_date=creation_date or ep.split(".")[0],
+        rotations=tuple(rot),
+        comments=("boresight refine: warm q_VA from a polygon pass; head mounts from the calibration",),
+    )
+    paths.append(str(write_apm(out / "alignment.apm", msg)))
+    return RefineOutcome(res, q_VA_cold, cov_cold, body, tuple(paths))
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+def _cli(args):
+    out = refine_run(
+        args.run_dir,
+        args.calibration,
+        args.output,
+        n_window=args.window,
+        method=args.method,
+        alpha=args.alpha,
+        creation_date=args.creation_date,
+    )
+    b = out.body
+    w = b["estimates"]["q_VA_warm"]
+    d = b["warm_minus_cold"]
+    c = b["counts"]
+    print(
+        f"ground points: {c['transits_used']} registrations of {c['reference_points']} reference points,"
+        f" {c['windows']} windows; heads {b['cluster']['heads_used']}"
+    )
+    print("warm minus cold (V axes)   delta [arcsec]   sigma [arcsec]")
+    for name, x, s in zip(_AXES, d["delta_V_arcsec"], d["sigma_arcsec"], strict=True):
+        print(f"  {name:<34} {x:9.3f}   {s:9.3f}")
+    print(
+        f"|delta| = {d['angle_arcsec']:.3f} arcsec, chi2 = {d['chi2']:.2f} (3 dof), p = {d['p_value']:.3g}:"
+        f" {'significant' if d['significant'] else 'not significant'} at alpha = {d['alpha']:g}"
+    )
+    print("warm q_VA sigma (v1, v2, v3) = " + ", ".join(f"{s:.3f}" for s in w["sigma_arcsec"]) + " arcsec")
+    for msg in b["warnings"]:
+        print(f"warning: {msg}")
+    print(f"wrote {', '.join(out.paths)}")
+    return 0
+
+
+def add_refine_parser(sub):
+    """Add ``boresight refine RUN_DIR --calibration REPORT_DIR -o REPORT_DIR2`` to the CLI subparsers."""
+    p = sub.add_parser(
+        "refine",
+        help="warm alignment q_VA from a polygon pass's ground points, and the warm-minus-cold test",
+    )
+    p.add_argument(
+        "run_dir", metavar="RUN_DIR", help="run directory with ground_points.csv, ground_transits.csv"
+    )
+    p.add_argument("--calibration", metavar="REPORT_DIR", required=True, help="report of boresight calibrate")
+    p.add_argument("-o", "--output", metavar="REPORT_DIR2", required=True, help="directory to write")
+    p.add_argument("--window", type=int, default=5, metavar="N", help="points per moving window (default 5)")
+    p.add_argument("--method", choices=("gls", "wls", "windows"), default="gls", help="warm estimator")
+    p.add_argument("--alpha", type=float, default=0.01, help="significance level (default 0.01)")
+    p.add_argument(
+        "--creation-date", metavar="YYYY-MM-DDThh:mm:ss", help="APM CREATION_DATE (default: run epoch)"
+    )
+    p.set_defaults(func=_cli)
+    return p
