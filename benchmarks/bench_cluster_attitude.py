@@ -77,4 +77,18 @@ def run(quick):
     heads = ([t] * H, list(q_TI), list(valid))
     t_r = best_time(lambda: resample_heads(*heads, t_out, max_gap=0.2), repeat=repeat)
     rows.append(row(f"resample_heads H={H} N={N}", t_r))
+    rows.append(_error_model_row(rng, N, repeat))
     return rows
+
+
+def _error_model_row(rng, N, repeat):
+    """Correlated cluster-error model: covariance of 1000 transits from N samples (was < 2 s, ~0.2 s)."""
+    from boresight.calibration.attitude_errors import ClusterAttitudeModel
+
+    t = np.arange(N) / 8.0
+    q = quat_from_rotvec(np.outer(t, [0.0, 0.015 * DEG, 0.0]))
+    model = ClusterAttitudeModel(t, q, np.diag(np.array([3.0, 0.3, 0.3]) ** 2) * ARCSEC**2)
+    tq = np.sort(rng.uniform(t[0] + 10.0, t[-1] - 10.0, 1000))
+    F = rng.normal(size=(1000, 2, 3))
+    t_e = best_time(lambda: model.errors(tq).projected_cov(F), repeat=repeat)
+    return row(f"cluster error model: 1000 transits x {N} samples (2000x2000 cov)", t_e)

@@ -1,7 +1,5 @@
 """Linear error model of the smoothed cluster attitude (attitude_errors; [SB] Sec. 3-4)."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -80,12 +78,13 @@ def test_query_outside_data_or_in_gap_is_an_error():
     assert H[1, :200].nnz == 0
 
 
-def test_error_model_is_fast_for_the_reference_size(rng):
+def test_error_model_at_the_reference_size(rng):
+    # 8000 samples, 1000 transits: the projected covariance is a symmetric PSD 2000 x 2000 matrix
+    # (its speed is measured in benchmarks/bench_cluster_attitude.py, not asserted here)
     t = np.arange(8000) / 8.0
     m = ClusterAttitudeModel(t, truth(t), np.diag(SIG**2))
     tq = np.sort(rng.uniform(10, 990, 1000))
-    tic = time.perf_counter()
-    E = m.errors(tq)
-    S = E.projected_cov(rng.normal(size=(1000, 2, 3)))
+    S = m.errors(tq).projected_cov(rng.normal(size=(1000, 2, 3)))
     assert S.shape == (2000, 2000)
-    assert time.perf_counter() - tic < 2.0  # measured ~0.2 s
+    np.testing.assert_allclose(S, S.T, rtol=0, atol=1e-12 * np.abs(S).max())
+    assert np.linalg.eigvalsh(S).min() > -1e-9 * np.abs(S).max()
