@@ -85,6 +85,7 @@ def test_error_model_at_the_reference_size(rng):
     m = ClusterAttitudeModel(t, truth(t), np.diag(SIG**2))
     tq = np.sort(rng.uniform(10, 990, 1000))
     S = m.errors(tq).projected_cov(rng.normal(size=(1000, 2, 3)))
+    S = S.toarray() if hasattr(S, "toarray") else np.asarray(S)
     assert S.shape == (2000, 2000)
     np.testing.assert_allclose(S, S.T, rtol=0, atol=1e-12 * np.abs(S).max())
     assert np.linalg.eigvalsh(S).min() > -1e-9 * np.abs(S).max()
