@@ -34,7 +34,13 @@ import numpy as np
 from .constants import ARCSEC
 from .errors import InputError, ParseError
 
-__all__ = ["ReconstructionOutcome", "add_reconstruct_parser", "read_times_file", "reconstruct_run"]
+__all__ = [
+    "ReconstructionOutcome",
+    "add_reconstruct_parser",
+    "read_calibration",
+    "read_times_file",
+    "reconstruct_run",
+]
 
 CSV_FORMAT = "boresight-attitude-csv"
 CSV_COLUMNS = (
@@ -67,7 +73,7 @@ class ReconstructionOutcome:
     csv_path: str
 
 
-def _calibration(report_dir):
+def read_calibration(report_dir):
     """q_VA, its covariance, ``{head index: q_TA}`` and the cluster settings of a report directory."""
     from .io.apm import read_apm
     from .pipeline_config import CalibrationConfig
@@ -235,7 +241,7 @@ def reconstruct_run(
         raise ParseError("not a run directory", path=run)
     inst = read_instrument(run / "instrument.toml")
     st = read_star_trackers(run / "star_trackers.csv", sort=True, dedupe=True, instrument=inst)
-    q_VA, cov_VA, q_TA, settings = _calibration(calibration_dir)
+    q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
     use, excluded = [], []
     for h in st.heads:
         if h.index not in q_TA:

@@ -72,7 +72,7 @@ def _pass_cluster(st, inst, q_TA, settings, t_lo, t_hi):
     """Smoothed cluster model over [t_lo, t_hi] from the heads with a calibrated mount."""
     from .calibration import fuse_heads, resample_heads
     from .calibration.attitude_errors import ClusterAttitudeModel
-    from .calibration.reconstruction import _long_runs
+    from .calibration.reconstruction import long_runs
 
     use, excluded, t_h, q_h, v_h = [], [], [], [], []
     for h in st.heads:
@@ -106,7 +106,7 @@ def _pass_cluster(st, inst, q_TA, settings, t_lo, t_hi):
         np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC,
         np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC,
     )
-    keep = _long_runs(t, fused.valid, gap, window)
+    keep = long_runs(t, fused.valid, gap, window)
     if not keep.any():
         raise InputError(
             f"no stretch of >= {window} fused samples around the pass (t = {t_lo:g} .. {t_hi:g} s): "
@@ -193,7 +193,7 @@ def refine_run(
     from .io.report import ReportHeader, write_result_json
     from .io.run_reader import read_run
     from .pipeline_stages import nominal_geometry
-    from .reconstruct import _calibration
+    from .reconstruct import read_calibration
 
     run = pathlib.Path(run_dir)
     if not run.is_dir():
@@ -222,7 +222,7 @@ def refine_run(
     if len(gt) == 0:
         raise InputError(f"{gt.path}: no ground registrations (all points lost?): nothing to intersect")
     reg = gt.registrations(points)
-    q_VA_cold, cov_cold, q_TA, settings = _calibration(calibration_dir)
+    q_VA_cold, cov_cold, q_TA, settings = read_calibration(calibration_dir)
     t_lo, t_hi = float(gt.t_s[0]) - float(margin_s), float(gt.t_s[-1]) + float(margin_s)
     model, cl_info = _pass_cluster(data.star_trackers, inst, q_TA, settings, t_lo, t_hi)
     geometry = nominal_geometry(inst)

@@ -53,7 +53,7 @@ from .attitude_errors import SmoothedAttitudeErrors, local_hat, savgol_hat_rows
 from .cluster_attitude import fuse_heads
 from .head_samples import resample_heads
 
-__all__ = ["Reconstruction", "query_times", "reconstruct_attitude"]
+__all__ = ["Reconstruction", "long_runs", "query_times", "reconstruct_attitude"]
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,7 @@ def query_times(start_s=None, stop_s=None, step_s=None, times_s=None):
     return start + np.arange(n) * step
 
 
-def _long_runs(t, ok, max_gap, window):
+def long_runs(t, ok, max_gap, window):
     """Mask of the ``ok`` samples in runs (steps ≤ max_gap) of at least ``window`` samples."""
     keep = np.zeros(t.size, dtype=bool)
     idx = np.flatnonzero(ok)
@@ -252,7 +252,7 @@ def reconstruct_attitude(
     t = np.unique(np.concatenate([np.asarray(t_heads[p], dtype=np.float64) for p in have]))
     q, v, _ = resample_heads(t_heads, q_TI_heads, valid_heads, t, max_gap=max_gap, max_rate=max_rate)
     fused = fuse_heads(q, v, q_TA, sigma_cross, sigma_roll)
-    keep = _long_runs(t, fused.valid, max_gap, window)
+    keep = long_runs(t, fused.valid, max_gap, window)
     if not keep.any():
         raise InputError(f"no stretch of >= {window} samples with >= 2 valid heads: the smoother cannot run")
     tk, P = t[keep], fused.cov[keep]

@@ -68,10 +68,12 @@ from .motion import ResidualTerms, ScanMotion, coloured_noise_terms, sinusoid_te
 from .scenario import POLYGON_TRACKER_MARGIN_S, Scenario, load_scenario
 
 __all__ = [
+    "CONE_AXES",
     "PolygonPass",
     "SimulationResult",
     "World",
     "build_world",
+    "geometry_from_scenario",
     "simulate",
 ]
 
@@ -88,7 +90,7 @@ _ROLES = (
     "pass_telescope",
 )
 _AXES = {"b1": 0, "b2": 1, "b3": 2}
-_CONE_AXES = {
+CONE_AXES = {
     "b1": (1, 0, 0),
     "-b1": (-1, 0, 0),
     "b2": (0, 1, 0),
@@ -284,7 +286,8 @@ def _motion(sc, orbit, rng):
     return ScanMotion(q0, rate, axis, terms if len(terms) else ResidualTerms.empty())
 
 
-def _geometry(sc):
+def geometry_from_scenario(sc):
+    """The true TelescopeGeometry of a scenario: placement errors from ``[truth]``, noise from ``[noise]``."""
     from ..instruments.telescope import CentroidNoise, TelescopeGeometry
 
     t, n, tr = sc.telescope, sc.noise, sc.truth
@@ -325,7 +328,7 @@ def _cluster(sc, rng):
     from ..instruments.cluster import cluster_layout, make_cluster
 
     st, n, tr, f = sc.star_trackers, sc.noise, sc.truth, sc.faults
-    axis = _CONE_AXES[st.cone_axis]
+    axis = CONE_AXES[st.cone_axis]
     q_nom = cluster_layout(st.n_heads, st.cone_half_angle_deg, axis, st.first_azimuth_deg)
     if tr.tracker_mount_errors_arcsec is not None:
         delta = np.asarray(tr.tracker_mount_errors_arcsec, dtype=np.float64) * ARCSEC
@@ -368,7 +371,9 @@ def build_world(scenario, seed=None):
     motion = _motion(scenario, orbit, rngs["residual"])
     q_SB = quat_from_rotvec(np.asarray(scenario.truth.telescope_misalignment_arcsec) * ARCSEC)
     cluster, delta = _cluster(scenario, rngs["mounts"])
-    return World(scenario, seed, epoch, orbit, motion, q_SB, _geometry(scenario), cluster, delta, rngs)
+    return World(
+        scenario, seed, epoch, orbit, motion, q_SB, geometry_from_scenario(scenario), cluster, delta, rngs
+    )
 
 
 # ------------------------------------------------------------------------------------------ the sky

@@ -36,24 +36,15 @@ from ..calibration.windows import transits_from_registrations
 from ..constants import ARCSEC, DEG
 from ..errors import InputError
 from ..instruments import (
-    CentroidNoise,
     TelescopeGeometry,
     cluster_layout,
     direction_S_from_focal,
     focal_from_ccd,
     register_transits,
 )
+from ..simulation.run import CONE_AXES, geometry_from_scenario
 
 __all__ = ["SyntheticParams", "SyntheticRun", "fused_cluster_cov", "realise"]
-
-_CONE_AXES = {
-    "b1": (1, 0, 0),
-    "-b1": (-1, 0, 0),
-    "b2": (0, 1, 0),
-    "-b2": (0, -1, 0),
-    "b3": (0, 0, 1),
-    "-b3": (0, 0, -1),
-}
 
 
 @dataclass(frozen=True)
@@ -136,32 +127,6 @@ class SyntheticRun:
         return rotate(self.q_VA, rotate(self.q_AI_true(r.truth.t_s), self.u_I[r.star_index]))
 
 
-def geometry_from_scenario(sc):
-    """The true TelescopeGeometry of a scenario (as the full simulator builds it)."""
-    t, n, tr = sc.telescope, sc.noise, sc.truth
-    noise = CentroidNoise(
-        sigma_ref_arcsec=n.centroid_sigma_arcsec,
-        ref_magnitude=n.centroid_ref_mag,
-        sigma_floor_arcsec=n.centroid_floor_arcsec,
-        drift_sigma_ref_px=n.drift_sigma_px,
-        magnitude_sigma_mag=n.magnitude_sigma_mag,
-    )
-    return TelescopeGeometry(
-        focal_length_m=t.focal_length_m,
-        pixel_pitch_m=t.pixel_pitch_um * 1e-6,
-        chip_columns=tuple(t.chip_columns),
-        chip_gap_m=t.chip_gap_mm * 1e-3,
-        tdi_stages=t.tdi_stages,
-        scan_rate_rad_s=sc.scan.rate_deg_s * DEG,
-        magnitude_limit=t.mag_limit,
-        distortion_k1=t.distortion_k1,
-        ccd_roll_rad=tr.ccd_roll_arcsec * ARCSEC,
-        ccd_tilt_rad=tuple(x * ARCSEC for x in tr.ccd_tilt_arcsec),
-        ccd_offset_m=tuple(x * 1e-6 for x in tr.ccd_offset_um),
-        noise=noise,
-    )
-
-
 def fused_cluster_cov(sc):
     """3×3 covariance [rad², B axes] of the information-weighted fusion of all heads (white noise).
 
@@ -174,7 +139,7 @@ def fused_cluster_cov(sc):
     s_r, s_c = n.tracker_sigma_roll_arcsec * ARCSEC, n.tracker_sigma_cross_arcsec * ARCSEC
     if s_r <= 0 or s_c <= 0:
         raise InputError("tracker noise must be > 0 for the synthetic cluster model")
-    q_TB = cluster_layout(st.n_heads, st.cone_half_angle_deg, _CONE_AXES[st.cone_axis], st.first_azimuth_deg)
+    q_TB = cluster_layout(st.n_heads, st.cone_half_angle_deg, CONE_AXES[st.cone_axis], st.first_azimuth_deg)
     C = dcm_from_quat(q_TB)
     Dinv = np.diag([1 / s_r**2, 1 / s_c**2, 1 / s_c**2])
     J = np.einsum("pai,ab,pbj->ij", C, Dinv, C)
