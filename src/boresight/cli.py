@@ -5,8 +5,11 @@ pipeline (:mod:`boresight.pipeline`) with stage progress on stderr and a summary
 ``boresight demo [-o DIR] [--seed N]`` simulates the reference scenario ``paper-acac`` into DIR (a
 temporary directory by default), calibrates it and prints estimated vs true rotations.
 ``boresight showcase [-o DIR] [--seed N]`` is the earlier showcase of the attitude layers.
-``boresight simulate SCENARIO.toml|paper-acac -o RUN_DIR [--seed N]`` writes a run directory of
-simulated ACAC telemetry with the truth apart (:mod:`boresight.simulation`, ``docs/formats.md``).
+``boresight simulate SCENARIO.toml|paper-acac|paper-earth-polygon -o RUN_DIR [--seed N]`` writes a
+run directory of simulated telemetry with the truth apart (:mod:`boresight.simulation`,
+``docs/formats.md``). ``boresight refine``, ``boresight reconstruct`` (Earth observation) and
+``boresight study`` (Monte Carlo) add their own subcommands (:mod:`boresight.refine`,
+:mod:`boresight.reconstruct`, :mod:`boresight.studies.cli`).
 """
 
 import argparse
@@ -147,7 +150,9 @@ def _parser():
         "simulate", help="simulate ACAC telemetry for a scenario into a run directory (truth apart)"
     )
     sim.add_argument(
-        "scenario", metavar="SCENARIO", help="scenario TOML file, or a built-in name: paper-acac"
+        "scenario",
+        metavar="SCENARIO",
+        help="scenario TOML file, or a built-in name: paper-acac, paper-earth-polygon",
     )
     sim.add_argument("-o", "--output", metavar="RUN_DIR", required=True, help="run directory to write")
     sim.add_argument(
@@ -155,9 +160,13 @@ def _parser():
     )
     sim.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     sim.set_defaults(func=_simulate)
-    __import__("boresight.studies.cli", fromlist=["add_study_parser"]).add_study_parser(sub)  # issue 6
-    __import__("boresight.reconstruct", fromlist=["x"]).add_reconstruct_parser(sub)  # issue 7
-    __import__("boresight.refine", fromlist=["x"]).add_refine_parser(sub)  # issue 7
+    from .reconstruct import add_reconstruct_parser
+    from .refine import add_refine_parser
+    from .studies.cli import add_study_parser
+
+    add_study_parser(sub)
+    add_reconstruct_parser(sub)
+    add_refine_parser(sub)
     return parser
 
 
