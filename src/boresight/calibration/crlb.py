@@ -2,7 +2,7 @@
 
 Alignment
 ---------
-The measurement model of :mod:`.alignment`, Eq. (2)-(3), is Gaussian and linear in the error δ of
+The measurement model of :mod:`.alignment_model`, Eq. (2)-(3), is Gaussian and linear in the error δ of
 q_VA: ``y = G δ + ε``, ``ε ~ N(0, Σ)``, ``Σ = diag(σ_k² I₂) + M P Mᵀ`` (centroid noise plus the
 time-correlated error of the smoothed cluster attitude). Σ does not depend on δ, so the Fisher
 information is ``J = Gᵀ Σ⁻¹ G`` and the bound is ``J⁻¹`` [rad², V axes]. It is evaluated at the
@@ -34,9 +34,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..attitude import dcm_from_quat
-from ..attitude.error_angles import tilt_twist_sigma
 from ..errors import InputError
-from .alignment import _roll_model, measurement_covariance, tangent_model
+from .alignment_model import TiltTwistSigmas, measurement_covariance, tangent_model
+from .ccd_roll import _roll_model
 
 __all__ = [
     "Bound",
@@ -48,23 +48,11 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Bound:
+class Bound(TiltTwistSigmas):
     """A Cramér-Rao bound: covariance [rad²] (3x3, V axes) and its tilt/twist 1σ [rad]."""
 
     cov: np.ndarray
     fisher: np.ndarray
-
-    @property
-    def sigma_tilt(self):
-        return float(tilt_twist_sigma(self.cov).tilt)
-
-    @property
-    def sigma_twist(self):
-        return float(tilt_twist_sigma(self.cov).twist)
-
-    @property
-    def sigma_axes(self):
-        return np.sqrt(np.diag(self.cov))
 
 
 def alignment_fisher(p_V, sigma, q_VA, errors=None):

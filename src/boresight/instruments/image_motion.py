@@ -26,7 +26,7 @@ For a point fixed in E, ``ρ̇ = −v − ω × ρ`` (passive frames). With ``�
 The translational terms ``q ṽ`` are exactly the printed Eq. (5); the rotational terms are **minus**
 the printed ones (the sign finding of ``docs/conventions.md``: the paper's ω has the opposite sense;
 the printed ``ω^{e3}_{e3}`` reads ``ω^s_{e3}`` and the third row's ``ṽ_{e1}`` reads ``ṽ_{e3}``).
-The rotational part alone is :func:`~boresight.instruments.telescope.normed_image_velocity` (a
+The rotational part alone is :func:`~boresight.instruments.projection.normed_image_velocity` (a
 direction at infinity, with ω relative to I). Tested against finite differences of projected
 ground points: exact (to rounding) for points on the plane, < 1e-5 relative on the ellipsoid.
 
@@ -48,7 +48,8 @@ import numpy as np
 from .._checks import as_float64, check_finite
 from ..attitude import dcm_from_quat
 from ..errors import InputError
-from .telescope import TelescopeGeometry, _ccd_map, focal_from_ccd
+from .projection import _ccd_map, focal_from_ccd
+from .telescope import TelescopeGeometry
 
 __all__ = [
     "ImageMotionState",

@@ -16,14 +16,15 @@ Measurement model (:func:`simulate_head`)
 * Truth: ``q_TI_true = compose(q_TB_true, q_BI(t_true))``.
 * Error rotations in T axes: white noise ``δn ~ N(0, diag(σx², σx², σr²))`` (σx cross-boresight,
   about ``b_p`` and ``c_p``; σr about the boresight ``a_p``) and an optional slow error ``δs(t_true)``
-  (:class:`GaussMarkovError` or :class:`PeriodicError`);
+  (:class:`GaussMarkovError` or :class:`PeriodicError` of :mod:`.slow_errors`);
   ``q_TI = canonical(compose(quat_from_rotvec(δn), compose(quat_from_rotvec(δs), q_TI_true)))``.
   In the error convention of ``docs/conventions.md`` the estimate error of a sample is
   ``rotvec(compose(q_TI_true, conj(q_TI))) ≈ −(δn + δs)`` (T axes).
 * The reported quaternion is canonical *per sample* (``q0 ≥ 0``), as real heads output it: the
   series is not sign-continuous, and downstream code must make it so (RELIABILITY 4).
-* Validity from the geometry at ``t_true`` (:func:`exclusion_flags`): the angle between ``a_p`` and
-  the Sun, the Moon, and the angle of ``a_p`` above the Earth limb raised by an atmosphere margin.
+* Validity from the geometry at ``t_true`` (:func:`exclusion_flags` of :mod:`.exclusions`): the angle
+  between ``a_p`` and the Sun, the Moon, and the angle of ``a_p`` above the Earth limb raised by an
+  atmosphere margin.
   Blinded samples are **kept**, with ``valid = False`` and a :class:`Blinding` bitmask naming the
   reasons (RELIABILITY 12); their quaternion is still the model output (what a head that reports a
   bad-quality flag would write), so that consumers must honour the flag.
@@ -43,18 +44,26 @@ References
 and Electronic Systems 38(2), 587-599, 2002.
 """
 
-import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_float64, check_finite
+from .._checks import as_float64
 from ..attitude import canonical, compose, dcm_from_quat, normalize, quat_from_rotvec
-from ..constants import ARCSEC, DEG
+from ..constants import ARCSEC
 from ..errors import InputError
-from ..frames.bodies import angle_above_earth_limb, moon_position_I, sun_position_I
+from .exclusions import (
+    EPHEMERIS_STEP_S,
+    SUN_ANGULAR_RADIUS,
+    Blinding,
+    boresight_I,
+    exclusion_flags,
+    reason_strings,
+    sun_moon_directions_I,
+)
+from .slow_errors import GaussMarkovError, PeriodicError, gauss_markov_series
 
 __all__ = [
     "EPHEMERIS_STEP_S",
@@ -72,152 +81,6 @@ __all__ = [
     "simulate_head",
     "sun_moon_directions_I",
 ]
-
-SUN_ANGULAR_RADIUS = 0.2666 * DEG
-"""Mean angular radius of the solar disk at 1 au [rad] (959.6"); also used for the Moon (~0.26°)."""
-
-
-class Blinding(enum.IntFlag):
-    """Reasons why a sample is invalid; combined as a bitmask (``uint8`` per sample)."""
-
-    SUN = 1
-    EARTH = 2
-    MOON = 4
-
-
-def reason_strings(flags):
-    """Reason text per sample from a :class:`Blinding` bitmask: ``""`` (valid), ``"sun"``, ``"sun+earth"``...
-
-    Parameters
-    ----------
-    flags : array_like of int, shape (...)
-        Bitmasks.
-
-    Returns
-    -------
-    ndarray of str, shape (...)
-    """
-    f = np.asarray(flags, dtype=np.uint8)
-    names = [(int(b), b.name.lower()) for b in Blinding]
-    table = np.array(["+".join(n for bit, n in names if k & bit) for k in range(8)], dtype=object)
-    return table[f & 7].astype(str)
-
-
-def _triple(value, name):
-    """A non-negative finite 3-tuple of floats from a scalar or a 3-sequence."""
-    arr = np.broadcast_to(as_float64(value, name), (3,)) if np.ndim(value) == 0 else as_float64(value, name)
-    if arr.shape != (3,):
-        raise InputError(
-            f"expected {name} as a scalar or 3 values (a_p, b_p, c_p axes), got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise InputError(f"{name} must be finite and >= 0, got {arr.tolist()}")
-    return tuple(float(x) for x in arr)
-
-
-def gauss_markov_series(n, dt, sigma, tau, rng):
-    """Stationary first-order Gauss-Markov samples, ``x_k = φ x_{k−1} + σ √(1−φ²) w_k``, ``φ = e^{−dt/τ}``.
-
-    Parameters
-    ----------
-    n : int
-        Number of samples.
-    dt : float
-        Constant sample spacing [s], > 0.
-    sigma : array_like, shape (m,)
-        Stationary standard deviation of each of m independent components (any unit; returned in it).
-    tau : float
-        Correlation time [s], > 0.
-    rng : numpy.random.Generator
-        Source of the draws (``n x m`` standard normals, in row order).
-
-    Returns
-    -------
-    ndarray, shape (n, m)
-        ``x_0 ~ N(0, σ²)`` (stationary start), ``cov(x_k, x_{k+j}) = σ² φ^j`` exactly.
-    """
-    from scipy.signal import lfilter
-
-    sigma = np.atleast_1d(as_float64(sigma, "sigma"))
-    if not (dt > 0 and math.isfinite(dt)) or not (tau > 0 and math.isfinite(tau)):
-        raise InputError(f"gauss_markov_series: dt and tau must be finite and > 0, got dt={dt}, tau={tau}")
-    w = rng.standard_normal((int(n), sigma.size))
-    if n == 0:
-        return w
-    phi = math.exp(-dt / tau)
-    gain = math.sqrt(-math.expm1(-2.0 * dt / tau))  # √(1 − φ²), accurate for dt ≪ τ
-    x = np.empty_like(w)
-    x[0] = w[0]
-    if n > 1:
-        x[1:], _ = lfilter([gain], [1.0, -phi], w[1:], axis=0, zi=phi * w[:1])
-    return x * sigma
-
-
-@dataclass(frozen=True)
-class GaussMarkovError:
-    """Slow error of a head: first-order Gauss-Markov rotation in T axes (thermo-elastic drift model).
-
-    Parameters
-    ----------
-    sigma_arcsec : float or 3 floats
-        Stationary 1σ about (a_p, b_p, c_p) ["] (a scalar applies to all three).
-    tau_s : float
-        Correlation time [s] (e.g. a few hundred seconds for thermal effects).
-    """
-
-    sigma_arcsec: tuple = (1.0, 1.0, 1.0)
-    tau_s: float = 600.0
-
-    def __post_init__(self):
-        object.__setattr__(self, "sigma_arcsec", _triple(self.sigma_arcsec, "sigma_arcsec"))
-        tau = float(self.tau_s)
-        if not (tau > 0 and math.isfinite(tau)):
-            raise InputError(f"GaussMarkovError: tau_s must be finite and > 0, got {self.tau_s}")
-        object.__setattr__(self, "tau_s", tau)
-
-    def sample(self, t_s, dt, rng):
-        """Error rotation vectors [rad] in T, shape (n, 3), at ``n`` times spaced by ``dt`` [s]."""
-        n = np.shape(t_s)[0]
-        return gauss_markov_series(n, dt, np.array(self.sigma_arcsec) * ARCSEC, self.tau_s, rng)
-
-
-@dataclass(frozen=True)
-class PeriodicError:
-    """Slow error of a head: orbit-periodic rotation in T axes, ``δs_i(t) = A_i sin(2π t / P + φ_i)``.
-
-    ``t`` is the true measurement time in seconds since the orbit epoch (models the thermal cycle of
-    one orbit, or a field-of-view error swept once per orbit).
-
-    Parameters
-    ----------
-    amplitude_arcsec : float or 3 floats
-        Amplitudes about (a_p, b_p, c_p) ["].
-    period_s : float
-        Period [s] (e.g. ``orbit.period_s``).
-    phase_deg : float or 3 floats
-        Phases [deg].
-    """
-
-    amplitude_arcsec: tuple = (1.0, 1.0, 1.0)
-    period_s: float = 5640.0
-    phase_deg: tuple = (0.0, 0.0, 0.0)
-
-    def __post_init__(self):
-        object.__setattr__(self, "amplitude_arcsec", _triple(self.amplitude_arcsec, "amplitude_arcsec"))
-        p = np.broadcast_to(as_float64(self.phase_deg, "phase_deg"), (3,))
-        if not np.all(np.isfinite(p)):
-            raise InputError(f"PeriodicError: phase_deg must be finite, got {self.phase_deg}")
-        object.__setattr__(self, "phase_deg", tuple(float(x) for x in p))
-        period = float(self.period_s)
-        if not (period > 0 and math.isfinite(period)):
-            raise InputError(f"PeriodicError: period_s must be finite and > 0, got {self.period_s}")
-        object.__setattr__(self, "period_s", period)
-
-    def sample(self, t_s, dt=None, rng=None):
-        """Error rotation vectors [rad] in T, shape (n, 3), at true times ``t_s`` [s] (no draws)."""
-        t = as_float64(t_s, "t_s")[..., None]
-        arg = 2.0 * math.pi * t / self.period_s + np.array(self.phase_deg) * DEG
-        return np.array(self.amplitude_arcsec) * ARCSEC * np.sin(arg)
 
 
 def _unit_quat(q, name):
@@ -423,110 +286,6 @@ def sample_times(t_start, t_stop, rate_hz):
         raise InputError(f"rate_hz must be finite and > 0, got {rate_hz}")
     n = max(0, math.ceil((t_stop - t_start) * rate_hz - 1e-9 * rate_hz))
     return t_start + np.arange(n, dtype=np.float64) / rate_hz
-
-
-EPHEMERIS_STEP_S = 60.0
-"""Node spacing [s] of the Sun and Moon geocentric positions interpolated by :func:`sun_moon_directions_I`."""
-
-
-def sun_moon_directions_I(epoch, t_s, r_I, step_s=EPHEMERIS_STEP_S):
-    """Unit vectors from the spacecraft to the Sun and the Moon in I, for many sample times.
-
-    The geocentric positions (``erfa.epv00``, ``erfa.moon98`` through
-    :mod:`boresight.frames.bodies`) are evaluated on nodes ``step_s`` apart spanning ``t_s`` and
-    interpolated linearly per component; the spacecraft parallax uses the exact ``r_I`` of each
-    sample. The interpolation error is at most ``a Δt² / 8`` for the geocentric acceleration
-    ``a`` (Sun 6e-3 m/s², Moon 2.7e-3 m/s²): < 3 m at 60 s, i.e. < 1e-8 rad in direction, far below
-    any exclusion margin. It makes a 1000 s, 8 Hz head ~40x cheaper than one ``epv00`` per sample.
-
-    Parameters
-    ----------
-    epoch : Epoch
-        Time origin of ``t_s``.
-    t_s : array_like, shape (n,)
-        Sample times [s].
-    r_I : array_like, shape (n, 3)
-        Spacecraft geocentric positions in I [m].
-    step_s : float
-        Node spacing [s].
-
-    Returns
-    -------
-    sun_I, moon_I : ndarray, shape (n, 3)
-    """
-    t = as_float64(t_s, "t_s")
-    check_finite(t, "t_s", components=0)
-    r = as_float64(r_I, "r_I", trailing=(3,))
-    if t.ndim != 1 or r.shape != (t.size, 3):
-        raise InputError(f"expected t_s of shape (n,) and r_I of shape (n, 3), got {t.shape} and {r.shape}")
-    if t.size == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    t0, t1 = float(t.min()), float(t.max())
-    m = max(1, math.ceil((t1 - t0) / step_s))
-    nodes = t0 + (t1 - t0) * np.arange(m + 1) / m
-    out = []
-    for pos in (sun_position_I(epoch, nodes), moon_position_I(epoch, nodes)):
-        p = np.stack([np.interp(t, nodes, pos[:, i]) for i in range(3)], axis=-1) - r
-        out.append(p / np.linalg.norm(p, axis=-1, keepdims=True))
-    return out[0], out[1]
-
-
-def boresight_I(q_TI):
-    """Boresight ``a_p`` in I components, shape (..., 3): row 0 of ``C_TI`` (``v_T = C_TI v_I``)."""
-    return dcm_from_quat(q_TI)[..., 0, :]
-
-
-def _angle_between(u, v):
-    """Angle [rad] between vectors (atan2 of |u × v| and u·v; accurate at all angles)."""
-    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.einsum("...i,...i->...", u, v))
-
-
-def exclusion_flags(head, a_I, r_I, sun_I, moon_I):
-    """Blinding of a head from the geometry: Sun, Earth limb (with margin) and Moon exclusion angles.
-
-    Parameters
-    ----------
-    head : StarTrackerHead
-        Supplies the exclusion half-angles and the atmosphere margin height.
-    a_I : array_like, shape (..., 3)
-        Boresight unit vectors in I (:func:`boresight_I`).
-    r_I : array_like, shape (..., 3)
-        Spacecraft geocentric position in I [m].
-    sun_I, moon_I : array_like, shape (..., 3)
-        Unit vectors from the spacecraft to the Sun and the Moon in I.
-
-    Returns
-    -------
-    flags : ndarray of uint8, shape (...)
-        :class:`Blinding` bitmask. A cause is set when its angle is strictly *below* its limit
-        (a boresight exactly at the limit is valid).
-    sun_angle, moon_angle, earth_limb_angle : ndarray, shape (...)
-        The angles [rad] that were compared.
-
-    Notes
-    -----
-    A Sun or Moon whose centre lies more than its disk radius (:data:`SUN_ANGULAR_RADIUS`) below the
-    hard Earth limb (no margin) is occulted and does not blind; the boresight is then necessarily
-    near the Earth, so the Earth test decides. Without this, an eclipse would wrongly blind a head
-    that points within the Sun cone but far above the limb.
-    """
-    a = as_float64(a_I, "a_I", trailing=(3,))
-    check_finite(a, "a_I")
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    sun = as_float64(sun_I, "sun_I", trailing=(3,))
-    moon = as_float64(moon_I, "moon_I", trailing=(3,))
-    sun_angle = _angle_between(a, sun)
-    moon_angle = _angle_between(a, moon)
-    limb = angle_above_earth_limb(a, r_I, margin_height=head.earth_margin_height_m)
-    sun_up = angle_above_earth_limb(sun, r_I) >= -SUN_ANGULAR_RADIUS
-    moon_up = angle_above_earth_limb(moon, r_I) >= -SUN_ANGULAR_RADIUS
-    sun_hit = sun_up & (sun_angle < head.sun_exclusion_deg * DEG)
-    earth_hit = limb < head.earth_exclusion_deg * DEG
-    moon_hit = moon_up & (moon_angle < head.moon_exclusion_deg * DEG)
-    flags = (
-        sun_hit * int(Blinding.SUN) | earth_hit * int(Blinding.EARTH) | moon_hit * int(Blinding.MOON)
-    ).astype(np.uint8)
-    return flags, sun_angle, moon_angle, limb
 
 
 def simulate_head(head, q_BI_fn: Callable, t_start, t_stop, orbit, rng):

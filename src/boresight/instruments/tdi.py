@@ -7,7 +7,7 @@ plus the drift of the image across columns during the accumulation.
 Model
 -----
 * Crossing time: vectorised Newton iteration on ``x3(t) − x3_read`` with the analytic image velocity
-  (:func:`~boresight.instruments.telescope.ccd_velocity`), from each candidate's approximate time,
+  (:func:`~boresight.instruments.projection.ccd_velocity`), from each candidate's approximate time,
   until the step is below ``tol_s`` (default 1 ns). The attitude ``q_BI(t)``, rate ``omega_BI_B(t)``
   and the apparent directions ``direction_I(index, t)`` are evaluated at the iterate, so slow
   aberration changes are honoured. Only crossings with the image moving along +v3 (with the charge

@@ -3,11 +3,14 @@
 * :mod:`~boresight.simulation.motion`: the ACAC truth attitude (constant-rate scan about b2 plus
   analytic residual motion; exact rate at any time).
 * :mod:`~boresight.simulation.scenario`: scenario TOML with unit-suffixed keys, validated; the
-  built-in reference scenario ``paper-acac``.
+  built-in reference scenario ``paper-acac``. Its section dataclasses are
+  :mod:`~boresight.simulation.scenario_schema`, the validation :mod:`~boresight.simulation.scenario_checks`.
 * :mod:`~boresight.simulation.faint_stars`: optional synthetic stars beyond the catalog's G = 10.
 * :mod:`~boresight.simulation.faults`: fault injection for robustness tests.
 * :mod:`~boresight.simulation.run`: the simulator (:mod:`boresight.io.run_writer` writes the run
-  directory, ``docs/formats.md``).
+  directory, ``docs/formats.md``), starting from :mod:`~boresight.simulation.world` (orbit, truth
+  motion, telescope, cluster) and adding the Earth-observation pass of
+  :mod:`~boresight.simulation.polygon_pass` when the scenario has one.
 
 Every random draw comes from a Generator seeded by the scenario's seed; no wall clock is read.
 """

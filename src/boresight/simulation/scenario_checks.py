@@ -1,0 +1,235 @@
+"""Scenario validation: TOML data → section dataclasses, with errors that name the fix (STYLE §4, §8).
+
+:func:`_build` converts one TOML table into its dataclass of :mod:`~boresight.simulation.scenario_schema`
+following each field's metadata (kind, range, choices), refusing unknown keys and keys without their
+unit (:func:`_unknown_key_message`); :func:`_cross_checks` applies the constraints between keys. Every
+error is a :class:`~boresight.errors.ParseError` located by :class:`_Ctx` (file, line, key path).
+"""
+
+import dataclasses
+import difflib
+import math
+import re
+
+from ..errors import ParseError
+from .scenario_schema import POLYGON_TRACKER_MARGIN_S
+
+__all__ = []  # internal to :mod:`.scenario`
+
+_UNITS = (
+    "s",
+    "m",
+    "deg",
+    "arcsec",
+    "arcmin",
+    "mas",
+    "rad",
+    "hz",
+    "um",
+    "mm",
+    "km",
+    "ms",
+    "h",
+    "deg_s",
+    "arcsec_s",
+    "px",
+    "mag",
+    "utc",
+    "m_s",
+)
+
+
+class _Ctx:
+    def __init__(self, path, text):
+        self.path = path
+        self.lines = text.splitlines()
+
+    def line_of(self, keypath):
+        """Best-effort line number of ``keypath`` (its last key inside its table), or None."""
+        parts = keypath.split(".")
+        key = re.sub(r"\[\d+\]", "", parts[-1])
+        tables = [re.sub(r"\[\d+\]", "", p) for p in parts[:-1]]
+        section = ".".join(tables)
+        current = ""
+        for i, raw in enumerate(self.lines):
+            s = raw.strip()
+            m = re.match(r"^\[\[?\s*([A-Za-z0-9_.\-]+)\s*\]\]?", s)
+            if m:
+                current = m.group(1)
+                if not parts[:-1] and current == key:
+                    return i + 1
+                continue
+            if re.match(rf"^{re.escape(key)}\s*=", s) and (current == section or current.endswith(section)):
+                return i + 1
+        return None
+
+    def error(self, keypath, problem):
+        line = self.line_of(keypath)
+        text = self.lines[line - 1].strip() if line else None
+        return ParseError(problem, path=self.path, line=line, field=keypath, text=text)
+
+
+def _describe_range(meta):
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["lo_open"] else "["
+    right = ")" if meta["hi_open"] else "]"
+    return f"{left}{lo:g}, {hi:g}{right}"
+
+
+def _check_number(ctx, keypath, value, meta, *, integer=False):
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        want = "an integer" if integer else "a number"
+        raise ctx.error(keypath, f"expected {want}, got {type(value).__name__} {value!r}")
+    if integer and not isinstance(value, int):
+        raise ctx.error(keypath, f"expected an integer, got {value!r}")
+    if not math.isfinite(value):
+        raise ctx.error(keypath, f"expected a finite number, got {value!r}")
+    lo, hi = meta["lo"], meta["hi"]
+    bad = (lo is not None and (value < lo or (meta["lo_open"] and value == lo))) or (
+        hi is not None and (value > hi or (meta["hi_open"] and value == hi))
+    )
+    if bad:
+        raise ctx.error(keypath, f"value {value!r} is out of range; allowed {_describe_range(meta)}")
+    return int(value) if integer else float(value)
+
+
+def _convert(ctx, keypath, value, meta):
+    kind = meta["kind"]
+    if kind == "float":
+        return _check_number(ctx, keypath, value, meta)
+    if kind == "int":
+        return _check_number(ctx, keypath, value, meta, integer=True)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ctx.error(keypath, f"expected true or false, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ctx.error(keypath, f"expected a string, got {type(value).__name__} {value!r}")
+        if meta["choices"] and value not in meta["choices"]:
+            close = difflib.get_close_matches(value, meta["choices"], n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ctx.error(keypath, f"expected one of {list(meta['choices'])}, got {value!r}{hint}")
+        return value
+    if kind in ("floats", "ints"):
+        if not isinstance(value, list):
+            raise ctx.error(keypath, f"expected a list of numbers, got {type(value).__name__} {value!r}")
+        if meta["n"] is not None and len(value) != meta["n"]:
+            raise ctx.error(keypath, f"expected {meta['n']} values, got {len(value)}")
+        return tuple(
+            _check_number(ctx, f"{keypath}[{i}]", v, meta, integer=kind == "ints")
+            for i, v in enumerate(value)
+        )
+    if kind == "vectors":
+        if not isinstance(value, list) or not all(isinstance(v, list) and len(v) == 3 for v in value):
+            raise ctx.error(keypath, "expected a list of [x, y, z] rotation vectors in arcsec, one per head")
+        vmeta = dict(meta, lo=-36000.0, hi=36000.0)
+        return tuple(
+            tuple(_check_number(ctx, f"{keypath}[{i}]", x, vmeta) for x in v) for i, v in enumerate(value)
+        )
+    if kind == "intervals":
+        if not isinstance(value, list) or not all(isinstance(v, list) and len(v) == 2 for v in value):
+            raise ctx.error(keypath, "expected a list of [start_s, stop_s] pairs, e.g. [[0.0, 100.0]]")
+        out = []
+        imeta = dict(meta, lo=-1e7, hi=1e7)
+        for i, (a, b) in enumerate(value):
+            a = _check_number(ctx, f"{keypath}[{i}]", a, imeta)
+            b = _check_number(ctx, f"{keypath}[{i}]", b, imeta)
+            if b <= a:
+                raise ctx.error(f"{keypath}[{i}]", f"interval [{a:g}, {b:g}] must have stop_s > start_s")
+            if out and a < out[-1][1]:
+                raise ctx.error(f"{keypath}[{i}]", "intervals must be sorted and must not overlap")
+            out.append((a, b))
+        return tuple(out)
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _unknown_key_message(key, known):
+    """'unknown key' with the fix: the unit-suffixed form, or the closest known key."""
+    with_unit = [k for k in known if k.startswith(key + "_") and k[len(key) + 1 :] in _UNITS]
+    if with_unit:
+        return f"key {key!r} has no unit; did you mean {with_unit[0]}?"
+    # a key with a wrong unit: same stem, other suffix
+    stem = re.sub(r"_(" + "|".join(sorted(_UNITS, key=len, reverse=True)) + r")$", "", key)
+    same_stem = [k for k in known if stem != key and k.startswith(stem + "_")]
+    if same_stem:
+        return f"unknown key {key!r} (wrong unit?); did you mean {same_stem[0]}?"
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]}?" if close else f"; known keys: {', '.join(known)}"
+    return f"unknown key {key!r}{hint}"
+
+
+def _build(ctx, cls, data, prefix):
+    if not isinstance(data, dict):
+        raise ctx.error(prefix, f"expected a table [{prefix}], got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("kind") != "internal"}
+    kwargs = {}
+    for key, value in data.items():
+        keypath = f"{prefix}.{key}" if prefix else key
+        if key not in fields:
+            raise ctx.error(keypath, _unknown_key_message(key, list(fields)))
+        meta = fields[key].metadata
+        kind = meta["kind"]
+        if kind == "table":
+            kwargs[key] = _build(ctx, meta["cls"], value, keypath)
+        elif kind == "tables":
+            if not isinstance(value, list):
+                raise ctx.error(keypath, f"expected an array of tables [[{keypath}]]")
+            kwargs[key] = tuple(_build(ctx, meta["cls"], v, f"{keypath}[{i}]") for i, v in enumerate(value))
+        else:
+            kwargs[key] = _convert(ctx, keypath, value, meta)
+    return cls(**kwargs)
+
+
+def _cross_checks(ctx, sc):
+    """Constraints between keys (the cover within the scan, noise band order, head counts, ...)."""
+    T = sc.scan.duration_s
+    for i, (a, b) in enumerate(sc.cover.open_s):
+        if a < 0.0 or b > T:
+            raise ctx.error(
+                f"cover.open_s[{i}]", f"interval [{a:g}, {b:g}] s lies outside the scan [0, {T:g}] s"
+            )
+    r = sc.scan.residual
+    if not r.noise_f_min_hz < r.noise_f_max_hz:
+        raise ctx.error("scan.residual.noise_f_max_hz", "noise_f_max_hz must be larger than noise_f_min_hz")
+    if sc.scan.q_BI0 is not None and abs(math.fsum(x * x for x in sc.scan.q_BI0) - 1.0) > 1e-6:
+        raise ctx.error("scan.q_BI0", "q_BI0 must be a unit quaternion (scalar first)")
+    n = sc.star_trackers.n_heads
+    errs = sc.truth.tracker_mount_errors_arcsec
+    if errs is not None and len(errs) != n:
+        raise ctx.error(
+            "truth.tracker_mount_errors_arcsec",
+            f"expected {n} rotation vectors (one per head), got {len(errs)}",
+        )
+    if sc.faults.time_tag_offset_ms and len(sc.faults.time_tag_offset_ms) != n:
+        raise ctx.error(
+            "faults.time_tag_offset_ms",
+            f"expected {n} values (one per head), got {len(sc.faults.time_tag_offset_ms)}",
+        )
+    for name in ("dropout", "gap"):
+        for i, item in enumerate(getattr(sc.faults, name)):
+            if item.stop_s <= item.start_s:
+                raise ctx.error(f"faults.{name}[{i}].stop_s", "stop_s must be larger than start_s")
+            if name == "dropout" and item.head >= n:
+                raise ctx.error(f"faults.{name}[{i}].head", f"head must be 0..{n - 1} (0-based)")
+    if sc.catalog.source == "csv" and not sc.catalog.path:
+        raise ctx.error("catalog.path", 'source = "csv" needs path = "FILE.csv"')
+    if sc.polygon is not None:
+        _polygon_checks(ctx, sc)
+
+
+def _polygon_checks(ctx, sc):
+    """Constraints of ``[polygon]``: explicit start all or none, enough points, after the ACAC scan."""
+    p = sc.polygon
+    explicit = [p.start_lat_deg, p.start_lon_deg, p.azimuth_deg]
+    if any(v is not None for v in explicit) and not all(v is not None for v in explicit):
+        raise ctx.error("polygon.start_lat_deg", "give start_lat_deg, start_lon_deg and azimuth_deg together")
+    if not p.points_csv and p.n_points < 3:
+        raise ctx.error("polygon.n_points", "the backward intersection needs ≥ 3 reference points")
+    start = p.t_mid_s - 0.5 * p.duration_s - POLYGON_TRACKER_MARGIN_S
+    if start < sc.scan.duration_s:
+        raise ctx.error(
+            "polygon.t_mid_s",
+            f"the pass (trackers from t = {start:g} s, {POLYGON_TRACKER_MARGIN_S:g} s before the programmed"
+            f" interval) must start after the ACAC scan ends at {sc.scan.duration_s:g} s; raise t_mid_s",
+        )
