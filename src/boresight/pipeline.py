@@ -20,7 +20,7 @@
    matched transits, SG filtering of the window sequence.
 5. **Alignment** — the direct GLS solve over all transits and the paper's window route; the CCD roll
    from the column drift with the motion-induced drift subtracted (``[roll] motion_correction``,
-   :func:`~boresight.calibration.alignment.predict_motion_drift`); q_SA; the per-head q_TA; CRLBs;
+   :func:`~boresight.calibration.ccd_roll.predict_motion_drift`); q_SA; the per-head q_TA; CRLBs;
    the sensitivity of q_VA to a tracker time-tag offset (degenerate with the scan-axis component of
    q_VA for a constant-rate scan: estimated only when the rate variation makes it observable).
 
@@ -92,7 +92,7 @@ class CalibrationOutcome:
     sensitivity : dict
         Effects that the data cannot resolve, reported instead: ``tracker_time_tag_offset`` (the q_VA
         shift per 10 ms of tracker time-tag offset, whether δt is observable, its estimate and σ;
-        :func:`~boresight.calibration.alignment.time_tag_sensitivity`).
+        :func:`~boresight.calibration.ccd_roll.time_tag_sensitivity`).
     """
 
     run_dir: str

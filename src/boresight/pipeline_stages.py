@@ -294,7 +294,7 @@ def stage_star_id(run, geometry, cluster, cfg):
 
 
 def matched_transits(run, geometry, res):
-    """Stage 4 input: :class:`~boresight.calibration.windows.MatchedTransits` of the matched rows."""
+    """Stage 4 input: :class:`~boresight.calibration.transits.MatchedTransits` of the matched rows."""
     from .calibration.windows import MatchedTransits
     from .instruments import ccd_from_pixel, direction_V_from_pixel
 

@@ -16,7 +16,7 @@ Route
    orientation (:func:`boresight.sky.ground_direction.ground_line_of_sight_I`: ITRS → GCRS, light
    time, aberration). The per-point σ combines the centroid noise and the survey error
    ``position_sigma_m / D`` (isotropic, per tangential axis). The result is a
-   :class:`~boresight.calibration.windows.MatchedTransits`: every star-based estimator applies.
+   :class:`~boresight.calibration.transits.MatchedTransits`: every star-based estimator applies.
 2. Telescope attitude q_VI(t_c) by moving windows of n points (:func:`~.windows.moving_windows`,
    QUEST with the cluster's relative motion compensating the different registration times).
 3. Warm alignment: the direct GLS solve over all points, ``u_V,k = C_VA C_AI(t_k) u_I,k`` with the
