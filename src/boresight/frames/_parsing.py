@@ -27,6 +27,7 @@ __all__ = [
     "MAX_T_S",
     "MAX_VEL_M_S",
     "TIME_SCALES",
+    "check_columns",
     "check_increasing",
     "parse_number",
     "quiet",
@@ -88,6 +89,30 @@ def parse_number(tok, *, path, line, field, text, bound):
             text=text,
         )
     return x
+
+
+def check_columns(path, line_no, text, expected, *, strip=False):
+    """The column line ``text`` (line ``line_no``) must be exactly ``expected``, in order.
+
+    ``strip`` ignores blanks around the names.
+    """
+    got = [c.strip() for c in text.split(",")] if strip else text.split(",")
+    if len(got) != len(expected):
+        raise ParseError(
+            f"expected {len(expected)} columns {','.join(expected)}, got {len(got)}",
+            path=path,
+            line=line_no,
+            text=text,
+        )
+    for j, (g, e) in enumerate(zip(got, expected, strict=True), start=1):
+        if g != e:
+            raise ParseError(
+                f"expected column {j} named {e!r} (names carry units; order is fixed), got {g!r}",
+                path=path,
+                line=line_no,
+                field=f"column {j}",
+                text=text,
+            )
 
 
 def check_increasing(t, lines, path, what="t_s"):

@@ -33,6 +33,7 @@ from ._parsing import (
     MAX_T_S,
     MAX_VEL_M_S,
     TIME_SCALES,
+    check_columns,
     check_increasing,
     parse_number,
     quiet,
@@ -94,23 +95,7 @@ def read_orbit_csv(path, *, nodes=4, max_gap_s=None):
             store_once(header, header_line, key, value, path=path, line=k, text=ln, what="header key")
             continue
         if not columns_seen:
-            cols = [c.strip() for c in s.split(",")]
-            if len(cols) != len(CSV_COLUMNS):
-                raise ParseError(
-                    f"expected {len(CSV_COLUMNS)} columns {','.join(CSV_COLUMNS)}, got {len(cols)}",
-                    path=path,
-                    line=k,
-                    text=ln,
-                )
-            for j, (got, want) in enumerate(zip(cols, CSV_COLUMNS, strict=True), start=1):
-                if got != want:
-                    raise ParseError(
-                        f"expected column name {want!r} (names carry frame and unit), got {got!r}",
-                        path=path,
-                        line=k,
-                        field=f"column {j}",
-                        text=ln,
-                    )
+            check_columns(path, k, s, CSV_COLUMNS, strip=True)
             columns_seen = True
             _check_csv_header(header, header_line, path, k)
             continue

@@ -21,6 +21,7 @@ import re
 import numpy as np
 
 from ..errors import ParseError
+from ..frames._parsing import check_columns  # the one column-line check (shared with frames)
 
 __all__ = [
     "MAX_FILE_BYTES",
@@ -158,27 +159,6 @@ def parse_header(path, lines, known, required):
             )
         values[key], where[key] = value, k + 1
     raise ParseError("no column line after the '#' header block", path=path, line=len(lines))
-
-
-def check_columns(path, line_no, text, expected):
-    """The column line ``text`` (line ``line_no``) must be exactly ``expected``, in order."""
-    got = text.split(",")
-    if len(got) != len(expected):
-        raise ParseError(
-            f"expected {len(expected)} columns {','.join(expected)}, got {len(got)}",
-            path=path,
-            line=line_no,
-            text=text,
-        )
-    for j, (g, e) in enumerate(zip(got, expected, strict=True), start=1):
-        if g != e:
-            raise ParseError(
-                f"expected column {j} named {e!r} (names carry units; order is fixed), got {g!r}",
-                path=path,
-                line=line_no,
-                field=f"column {j}",
-                text=text,
-            )
 
 
 def _diagnose(path, line_no, text, names, kinds):
