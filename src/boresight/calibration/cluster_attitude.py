@@ -75,7 +75,6 @@ __all__ = ["ClusterAttitude", "boresight_from_quat", "fuse_boresights", "fuse_he
 
 _GN_MAX_ITER = 10
 _GN_TOL = 1e-13  # rad: a GN step below this is at rounding level for attitudes of order 1 rad
-_MOUNT_TOL = 1e-12  # rad: mount step that ends the outer iterations (statistical σ is ≥ 1e-8 rad)
 
 
 @dataclass(frozen=True)

@@ -35,8 +35,6 @@ from .head_samples import resample_heads
 
 __all__ = ["MountEstimate", "estimate_mounts", "estimate_mounts_gridded", "head_groups"]
 
-_GN_MAX_ITER = 10
-_GN_TOL = 1e-13  # rad: a GN step below this is at rounding level for attitudes of order 1 rad
 _MOUNT_TOL = 1e-12  # rad: mount step that ends the outer iterations (statistical σ is ≥ 1e-8 rad)
 
 
