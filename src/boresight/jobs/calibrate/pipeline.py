@@ -1,10 +1,15 @@
 """The ACAC calibration pipeline end to end: ``boresight calibrate`` ([SB] Sec. 5-6).
 
-:func:`calibrate_run` reads a run directory in the documented formats (``docs/formats.md``; never
-``truth.json``), runs the five stages and writes the report directory (:mod:`.report`):
+Two entries share one chain of stages. :func:`calibrate` takes the inputs in memory
+(:class:`~boresight.jobs.inputs.CalibrationInputs`: arrays in frozen dataclasses, ``docs/api.md``) and
+writes nothing unless given a ``report_dir``; :func:`calibrate_run` is :func:`~boresight.jobs.inputs.load_run`
+(a run directory in the documented formats, ``docs/formats.md``; never ``truth.json``), then the same
+stages, then the report directory (:mod:`.report`):
 
 1. **Load and account** — :func:`boresight.io.readers.read_run` (``sort=True, dedupe=True``, and
-   ``strict=False`` unless asked: a record-level defect rejects that record, counted by reason).
+   ``strict=False`` unless asked: a record-level defect rejects that record, counted by reason) into
+   :class:`~boresight.jobs.inputs.CalibrationInputs`; for the stages, the inputs become the validated
+   run again with the per-head rules of the star-tracker reader (:func:`boresight.jobs.inputs.run_data`).
 2. **Cluster attitude** ([SB] Sec. 6) — the heads onto the union of their time tags
    (:func:`~boresight.calibration.resample_heads`); the heads that ever share a valid sample form
    the overlap graph, and its largest connected component is used (a head never valid, or never
@@ -39,9 +44,10 @@ import dataclasses
 import time
 
 from ...errors import InputError
+from ..inputs import CalibrationInputs, load_run, run_data
 from .config import CalibrationConfig, read_config
-from .report import write_report
-from .results import StageResults
+from .report import result_body, write_report
+from .results import CalibrationOutcome, StageResults
 from .stages import (
     matched_transits,
     nominal_geometry,
@@ -51,22 +57,37 @@ from .stages import (
     stage_star_id,
 )
 
-__all__ = ["STAGES", "calibrate_run", "run_stages"]
+__all__ = ["STAGES", "calibrate", "calibrate_run", "calibration_stages", "run_stages"]
 
 STAGES = ("load", "cluster", "star_id", "windows", "alignment", "report")
 
 
+def _config(config):
+    if config is None:
+        return CalibrationConfig()
+    if not isinstance(config, CalibrationConfig):
+        return read_config(config)
+    return config
+
+
 def run_stages(run_dir, *, config=None, progress=None, strict=False):
-    """Stages 1-5 without writing anything; returns :class:`StageResults`.
+    """Stages 1-5 on a run directory without writing anything; returns :class:`StageResults`.
 
     ``strict`` makes a record-level defect of the telemetry files an error instead of a rejected,
     counted record (:func:`boresight.io.readers.read_run`).
     """
-    from ...io.readers import read_run
+    if config is not None and not isinstance(config, CalibrationConfig):
+        raise InputError(f"config must be a CalibrationConfig, got {type(config).__name__}")
+    return _chain(lambda: run_data(load_run(run_dir, strict=strict)), _config(config), progress)
 
-    cfg = CalibrationConfig() if config is None else config
-    if not isinstance(cfg, CalibrationConfig):
-        raise InputError(f"config must be a CalibrationConfig, got {type(cfg).__name__}")
+
+def calibration_stages(inputs, *, config=None, progress=None):
+    """Stages 1-5 on :class:`~boresight.jobs.inputs.CalibrationInputs`; returns :class:`StageResults`."""
+    return _chain(lambda: run_data(inputs), _config(config), progress)
+
+
+def _chain(load, cfg, progress):
+    """The stages after ``load()`` (the run to calibrate, :func:`boresight.jobs.inputs.run_data`)."""
     timings = {}
     n = len(STAGES)
 
@@ -76,7 +97,7 @@ def run_stages(run_dir, *, config=None, progress=None, strict=False):
         return time.perf_counter()
 
     t0 = step(0, "load")
-    run = read_run(run_dir, sort=True, dedupe=True, strict=strict)
+    run = load()
     geometry = nominal_geometry(run.instrument)
     t1 = step(1, "cluster")
     timings["load"] = t1 - t0
@@ -133,6 +154,108 @@ def _check_transits_inside(run, cluster):
         )
 
 
+def _outcome(st):
+    """The :class:`CalibrationOutcome` of the stages when no report is written (nothing touches the disk)."""
+    body = result_body(st, None)
+    est = st.estimates
+    return CalibrationOutcome(
+        run_dir=str(st.run.run_dir),
+        report_dir="",
+        q_VA=est["direct"] if st.config.alignment_report == "direct" else est["windows"],
+        q_VA_direct=est["direct"],
+        q_VA_windows=est["windows"],
+        q_VA_positions_only=est["positions_only"],
+        q_VA_limited=est["limited"],
+        drift=dict(st.drift_info),
+        q_SA=est["q_SA"],
+        q_TA=st.q_TA,
+        q_VT=st.head_rotations,
+        heads_used=st.cluster.used,
+        heads_excluded=st.cluster.excluded,
+        accounting=body["accounting"],
+        star_id=body["star_id"],
+        windows=dict(st.windows_info),
+        cluster=body["cluster"],
+        warnings=tuple(st.warnings),
+        truth=None,
+        paths=(),
+        timings_s=dict(st.timings_s),
+        sensitivity=st.sensitivity,
+    )
+
+
+def calibrate(
+    inputs=None,
+    *,
+    trackers=None,
+    telescope=None,
+    instrument=None,
+    orbit=None,
+    catalog=None,
+    config=None,
+    report_dir=None,
+    truth_path=None,
+    progress=None,
+):
+    """Calibrate from arrays: the in-memory entry of the job (``docs/api.md``).
+
+    Parameters
+    ----------
+    inputs : CalibrationInputs, optional
+        All inputs at once (e.g. from :func:`boresight.jobs.inputs.load_run`); otherwise give the parts:
+    trackers : TrackerTelemetry
+    telescope : TelescopeTransits
+    instrument : boresight.io.instrument_reader.InstrumentDescription
+    orbit : boresight.frames.orbit.Orbit
+        E.g. :class:`boresight.frames.ephemeris_table.EphemerisTable` from arrays, on the instrument's epoch.
+    catalog : boresight.sky.catalog.Catalog
+    config : CalibrationConfig or path-like, optional
+        Settings (default :class:`CalibrationConfig`).
+    report_dir : path-like, optional
+        Write the report directory there (as :func:`calibrate_run` does); default: nothing is written.
+    truth_path : path-like, optional
+        A simulator's ``truth.json`` for the report (only with ``report_dir``).
+    progress : callable, optional
+        ``progress(stage, k, n)`` as for :func:`calibrate_run`.
+
+    Returns
+    -------
+    CalibrationOutcome
+        Immutable: read-only arrays, read-only dicts, frozen dataclasses. Without ``report_dir`` its
+        ``report_dir`` is ``""`` and ``paths`` is empty.
+
+    Raises
+    ------
+    InputError
+        Inputs of the wrong kind or shape, or data that cannot be calibrated.
+    """
+    parts = {"trackers": trackers, "telescope": telescope, "instrument": instrument, "orbit": orbit,
+             "catalog": catalog}  # fmt: skip
+    if inputs is None:
+        missing = [k for k, v in parts.items() if v is None]
+        if missing:
+            raise InputError(f"calibrate: give inputs=CalibrationInputs(...) or all parts; missing {missing}")
+        inputs = CalibrationInputs(**parts)
+    elif any(v is not None for v in parts.values()):
+        raise InputError("calibrate: give either inputs or its parts (trackers=..., ...), not both")
+    if truth_path is not None and report_dir is None:
+        raise InputError("calibrate: truth_path goes into the report; give report_dir too")
+    cfg = _config(config)
+    return _finish(_chain(lambda: run_data(inputs), cfg, progress), report_dir, truth_path, progress)
+
+
+def _finish(st, report_dir, truth_path, progress):
+    if progress is not None:
+        progress("report", len(STAGES) - 1, len(STAGES))
+    t0 = time.perf_counter()
+    outcome = _outcome(st) if report_dir is None else write_report(st, report_dir, truth_path=truth_path)
+    timings = dict(st.timings_s)
+    timings["report"] = time.perf_counter() - t0
+    if progress is not None:
+        progress("done", len(STAGES), len(STAGES))
+    return dataclasses.replace(outcome, timings_s=timings)
+
+
 def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False):
     """Calibrate a run directory and write the report directory.
 
@@ -165,15 +288,5 @@ def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress
     InputError
         Data that cannot be calibrated (fewer than 2 heads together, too few identified transits).
     """
-    if config is not None and not isinstance(config, CalibrationConfig):
-        config = read_config(config)
-    st = run_stages(run_dir, config=config, progress=progress, strict=strict)
-    if progress is not None:
-        progress("report", len(STAGES) - 1, len(STAGES))
-    t0 = time.perf_counter()
-    outcome = write_report(st, report_dir, truth_path=truth_path)
-    timings = dict(st.timings_s)
-    timings["report"] = time.perf_counter() - t0
-    if progress is not None:
-        progress("done", len(STAGES), len(STAGES))
-    return dataclasses.replace(outcome, timings_s=timings)
+    st = _chain(lambda: run_data(load_run(run_dir, strict=strict)), _config(config), progress)
+    return _finish(st, report_dir, truth_path, progress)

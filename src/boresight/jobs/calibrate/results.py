@@ -3,7 +3,9 @@
 :class:`RotationEstimate` is one estimated rotation with its covariance and bound;
 :class:`ClusterStage` and :class:`AlignmentStage` are what the stages of :mod:`.stages` return;
 :class:`StageResults` is what :func:`~.pipeline.run_stages` chains them into; :class:`CalibrationOutcome`
-is what :func:`~.pipeline.calibrate_run` estimated, accounted and wrote.
+is what :func:`~.pipeline.calibrate` / :func:`~.pipeline.calibrate_run` estimated, accounted and wrote.
+:class:`RotationEstimate` and :class:`CalibrationOutcome` are immutable all the way down: their arrays
+are read-only copies, their dicts and lists refuse writes (:mod:`boresight.jobs._frozen`).
 """
 
 import dataclasses
@@ -21,6 +23,7 @@ from ...calibration.windows import WindowAttitudes
 from ...constants import ARCSEC
 from ...instruments.telescope import TelescopeGeometry
 from ...io.run_reader import RunData
+from .._frozen import freeze_fields
 from .config import CalibrationConfig
 
 __all__ = ["AlignmentStage", "CalibrationOutcome", "ClusterStage", "RotationEstimate", "StageResults"]
@@ -42,6 +45,9 @@ class RotationEstimate:
     crlb: np.ndarray | None
     q_nominal: np.ndarray
     axes: tuple = ("x1", "x2", "x3")
+
+    def __post_init__(self):
+        freeze_fields(self)
 
     @property
     def sigma_arcsec(self):
@@ -150,6 +156,9 @@ class CalibrationOutcome:
     paths: tuple
     timings_s: dict
     sensitivity: dict
+
+    def __post_init__(self):
+        freeze_fields(self)
 
 
 @dataclasses.dataclass(frozen=True)
