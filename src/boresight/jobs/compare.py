@@ -5,7 +5,7 @@ the products that do not depend on which heads defined the cluster frame A
 (:mod:`boresight.calibration.comparison`): each head's q_VT_p used in both, and q_VA in the common
 frame A' of the heads used in both. Each difference comes with its covariance (the two calibrations
 are independent data), χ² (3 dof), p-value and a verdict at ``alpha``. The report directory holds
-``result.json`` and ``index.html``.
+``result.json`` and ``index.html``. The results are immutable (read-only arrays, frozen dataclasses).
 """
 
 import json
@@ -17,6 +17,7 @@ import numpy as np
 from ..calibration.comparison import common_frame_alignment, compare_rotations
 from ..constants import ARCSEC
 from ..errors import InputError, ParseError
+from ._frozen import freeze_fields
 
 __all__ = ["CalibrationProducts", "Comparison", "compare_reports", "read_calibration_products"]
 
@@ -36,6 +37,9 @@ class CalibrationProducts:
     epoch: str
     time_scale: str
 
+    def __post_init__(self):
+        freeze_fields(self)
+
 
 @dataclass(frozen=True)
 class Comparison:
@@ -52,6 +56,9 @@ class Comparison:
     alpha: float
     epoch: str
     time_scale: str
+
+    def __post_init__(self):
+        freeze_fields(self)
 
     @property
     def significant(self):

@@ -47,6 +47,7 @@ __all__ = [
     "TrackerTelemetry",
     "load_run",
     "run_data",
+    "star_tracker_data",
 ]
 
 _DROPOUT = 8  # the star-tracker flag bit of an invalid record without a named cause (docs/formats.md)
@@ -326,8 +327,15 @@ def _head(index, name, t, q, valid, flags, noise, where, rows):
     )
 
 
-def _star_trackers(inputs, where):
-    tr, inst = inputs.trackers, inputs.instrument
+def star_tracker_data(trackers, instrument, where="<arrays> trackers"):
+    """The validated star-tracker data (:class:`~boresight.io.readers.StarTrackerData`) of the records.
+
+    Per head of ``instrument`` (a head without records gets an empty series), the star-tracker
+    reader's rules (module docstring); ``where`` names the records in messages.
+    """
+    if not isinstance(trackers, TrackerTelemetry):
+        raise InputError(f"trackers must be a TrackerTelemetry, got {type(trackers).__name__}")
+    tr, inst = trackers, instrument
     known = {h.index: h for h in inst.star_trackers}
     unknown = sorted(set(tr.heads) - set(known))
     if unknown:
@@ -335,12 +343,7 @@ def _star_trackers(inputs, where):
     heads = []
     for index in sorted(known):
         rows = np.flatnonzero(tr.head == index)
-        spec = known[index]
-        if rows.size == 0:
-            raise InputError(
-                f"{where}: head {index} ({spec.name}) is in the instrument but has no records: give its "
-                "records, or remove the head from the instrument"
-            )
+        spec = known[index]  # a head without records is excluded by the cluster stage, and reported
         noise = (spec.sigma_cross_arcsec, spec.sigma_roll_arcsec, spec.rate_hz)
         records = (tr.t_s[rows], tr.q_TI[rows], tr.valid[rows], tr.flags[rows])
         heads.append(_head(index, spec.name, *records, noise, where, rows))
@@ -386,7 +389,9 @@ def run_data(inputs):
     if not isinstance(inputs, CalibrationInputs):
         raise InputError(f"expected CalibrationInputs, got {type(inputs).__name__}")
     src = inputs.source
-    st = _star_trackers(inputs, _ARRAYS + " trackers" if src is None else src.star_trackers_path)
+    st = star_tracker_data(
+        inputs.trackers, inputs.instrument, _ARRAYS + " trackers" if src is None else src.star_trackers_path
+    )
     tel = _telescope(inputs, _ARRAYS + " telescope" if src is None else src.telescope_path)
     if src is None:
         acc = {"star_trackers": st.accounting}

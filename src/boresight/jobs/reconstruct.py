@@ -1,5 +1,11 @@
 """``boresight reconstruct``: telescope attitude from the star trackers and a calibration ([SB] Sec. 7).
 
+:func:`reconstruct` is the in-memory entry (``docs/api.md``): star-tracker records as
+:class:`~boresight.jobs.inputs.TrackerTelemetry`, the instrument, and a calibration (a
+:class:`~boresight.jobs.calibrate.CalibrationOutcome`, or q_VA, its covariance and each head's q_TA);
+it writes nothing and returns the same immutable :class:`ReconstructionOutcome` (read-only arrays)
+without paths. :func:`reconstruct_run` is the run-directory entry, on the same core:
+
 :func:`reconstruct_run` reads a run directory's ``instrument.toml`` and ``star_trackers.csv``
 (``docs/formats.md``; the telescope, orbit and catalog files are not needed) and a calibration report
 directory (``alignment.apm``: q_VA and each head's q_TA with covariances; ``result.json``, when
@@ -42,14 +48,16 @@ import pathlib
 
 import numpy as np
 
-from ..constants import ARCSEC
+from ..constants import ARCSEC, DEG
 from ..errors import InputError, ParseError
+from ._frozen import freeze_fields
 
 __all__ = [
     "ReconstructionOutcome",
     "default_report_dir",
     "read_calibration",
     "read_times_file",
+    "reconstruct",
     "reconstruct_run",
 ]
 
@@ -64,7 +72,7 @@ _COV_IJ = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 @dataclasses.dataclass(frozen=True)
 class ReconstructionOutcome:
-    """What :func:`reconstruct_run` computed and wrote.
+    """What :func:`reconstruct_run` (or :func:`reconstruct`) computed and wrote; immutable.
 
     Attributes
     ----------
@@ -80,7 +88,8 @@ class ReconstructionOutcome:
     body : dict
         Its ``result.json`` body.
     paths : tuple of str
-        Every file written (AEM, CSV, figures, result.json, index.html).
+        Every file written (AEM, CSV, figures, result.json, index.html); for :func:`reconstruct`
+        the paths are empty and ``body`` is empty.
     """
 
     reconstruction: object
@@ -92,12 +101,14 @@ class ReconstructionOutcome:
     body: dict = dataclasses.field(default_factory=dict)
     paths: tuple = ()
 
+    def __post_init__(self):
+        freeze_fields(self)
+
 
 def read_calibration(report_dir):
     """q_VA, its covariance, ``{head index: q_TA}`` and the cluster settings of a report directory."""
     from ..io.apm import read_apm
     from ..io.calibration_report import read_result_cluster_settings
-    from .calibrate.config import CalibrationConfig
 
     report = pathlib.Path(report_dir)
     apm_path = report / "alignment.apm"
@@ -117,14 +128,7 @@ def read_calibration(report_dir):
         for r in apm.rotations
         if r.frame.startswith("T") and r.relative_to == "A"
     }
-    d = CalibrationConfig()
-    settings = {
-        "max_gap_s": d.cluster_max_gap_s,
-        "max_rate_deg_s": d.cluster_max_rate_deg_s,
-        "smoother_window": d.smoother_window,
-        "smoother_order": d.smoother_order,
-        "source": "defaults (no result.json)",
-    }
+    settings = {**_cluster_settings(None), "source": "defaults (no result.json)"}
     res_path = report / "result.json"
     if res_path.exists() or res_path.is_symlink():
         settings.update(read_result_cluster_settings(res_path))
@@ -202,6 +206,135 @@ def default_report_dir(out_path):
     return aem.with_name(aem.stem + "_report")
 
 
+def _cluster_settings(config):
+    from .calibrate.config import CalibrationConfig
+
+    d = CalibrationConfig() if config is None else config
+    if not isinstance(d, CalibrationConfig):
+        raise InputError(f"config must be a CalibrationConfig, got {type(d).__name__}")
+    return {
+        "max_gap_s": d.cluster_max_gap_s,
+        "max_rate_deg_s": d.cluster_max_rate_deg_s,
+        "smoother_window": d.smoother_window,
+        "smoother_order": d.smoother_order,
+    }
+
+
+def _query(times, start_s, stop_s, step_s):
+    from ..calibration.reconstruction import query_times
+
+    if times is not None or start_s is not None or stop_s is not None or step_s is not None:
+        return query_times(start_s, stop_s, step_s, times)
+    return None
+
+
+def _reconstruct_heads(heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s):
+    """The reconstruction from validated heads (:class:`~boresight.io.readers.HeadData`); the exclusions."""
+    from ..calibration.reconstruction import reconstruct_attitude
+
+    use, excluded = [], []
+    for h in heads:
+        if h.index not in q_TA:
+            excluded.append((h.index, "no_calibrated_mount"))
+        elif not np.any(h.use):
+            excluded.append((h.index, "never_valid"))
+        else:
+            use.append(h)
+    if len(use) < 2:
+        raise InputError(
+            f"{len(use)} head(s) with data and a calibrated mount (excluded: {excluded}); the cluster "
+            "attitude needs two"
+        )
+    specs = [inst.head(h.index) for h in use]
+    rec = reconstruct_attitude(
+        [h.t_s for h in use],
+        [h.q_TI for h in use],
+        [h.use for h in use],
+        np.array([q_TA[h.index] for h in use]),
+        np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC,
+        np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC,
+        q_VA,
+        cov_VA,
+        t_query,
+        head_ids=[h.index for h in use],
+        head_names=[h.name for h in use],
+        extrapolate_s=extrapolate_s,
+        max_gap=settings["max_gap_s"],
+        max_rate=settings["max_rate_deg_s"] * DEG,
+        window=int(settings["smoother_window"]),
+        order=int(settings["smoother_order"]),
+    )
+    return rec, tuple(excluded)
+
+
+def reconstruct(
+    trackers,
+    instrument,
+    calibration=None,
+    *,
+    q_VA=None,
+    cov_VA=None,
+    q_TA=None,
+    config=None,
+    times=None,
+    start_s=None,
+    stop_s=None,
+    step_s=None,
+    extrapolate_s=0.0,
+):
+    """Reconstruct q_VI(t), ω_VI_V(t) and their covariance from arrays; nothing is written.
+
+    Parameters
+    ----------
+    trackers : TrackerTelemetry
+        The star-tracker records (:mod:`boresight.jobs.inputs`; the reader's per-head rules apply).
+    instrument : boresight.io.instrument_reader.InstrumentDescription
+        Heads (noise) and the epoch of every ``t_s``.
+    calibration : CalibrationOutcome, optional
+        The calibration to use (its q_VA with covariance, and the q_TA of the heads it used); or give
+    q_VA : array_like, shape (4,)
+        V relative to the cluster frame A (scalar first, passive),
+    cov_VA : array_like, shape (3, 3)
+        its covariance [rad², V axes],
+    q_TA : Mapping[int, array_like of shape (4,)]
+        and each calibrated head's q_TA by head index.
+    config : CalibrationConfig, optional
+        The cluster settings (gap, rate, smoother) the calibration used; default the defaults.
+    times, start_s, stop_s, step_s, extrapolate_s
+        As for :func:`reconstruct_run`.
+
+    Returns
+    -------
+    ReconstructionOutcome
+        Immutable; ``aem_path``, ``csv_path``, ``report_dir`` empty, ``paths`` and ``body`` empty.
+    """
+    from .inputs import TrackerTelemetry, star_tracker_data
+
+    if not isinstance(trackers, TrackerTelemetry):
+        raise InputError(f"trackers must be a TrackerTelemetry, got {type(trackers).__name__}")
+    if calibration is not None:
+        if q_VA is not None or cov_VA is not None or q_TA is not None:
+            raise InputError("reconstruct: give either calibration or q_VA, cov_VA and q_TA, not both")
+        q_VA, cov_VA = calibration.q_VA.q, calibration.q_VA.cov
+        q_TA = {p: e.q for p, e in zip(calibration.heads_used, calibration.q_TA, strict=True)}
+    elif q_VA is None or cov_VA is None or q_TA is None:
+        raise InputError("reconstruct: give calibration=, or all of q_VA, cov_VA and q_TA")
+    q_VA = np.array(q_VA, dtype=np.float64)
+    cov_VA = np.array(cov_VA, dtype=np.float64)
+    if q_VA.shape != (4,) or cov_VA.shape != (3, 3):
+        raise InputError(
+            f"expected q_VA of shape (4,) and cov_VA (3, 3), got {q_VA.shape} and {cov_VA.shape}"
+        )
+    q_TA = {int(k): np.array(v, dtype=np.float64) for k, v in dict(q_TA).items()}
+    settings = {**_cluster_settings(config), "source": "config"}
+    st = star_tracker_data(trackers, instrument, "<arrays> trackers")
+    t_query = _query(times, start_s, stop_s, step_s)
+    rec, excluded = _reconstruct_heads(
+        st.heads, instrument, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s
+    )
+    return ReconstructionOutcome(rec, excluded, settings, "", "")
+
+
 def reconstruct_run(
     run_dir,
     calibration_dir,
@@ -259,8 +392,6 @@ def reconstruct_run(
         Other unusable input (fewer than two calibrated heads with data ...).
     """
     from .._atomic import write_text_atomic
-    from ..calibration.reconstruction import query_times, reconstruct_attitude
-    from ..constants import DEG
     from ..frames.eop import EarthOrientation
     from ..io.aem import AemSegment, AttitudeEphemerisMessage, aem_text
     from ..io.aem_message import aem_frame_name
@@ -278,40 +409,8 @@ def reconstruct_run(
     inst = read_instrument(run / "instrument.toml")
     st = read_star_trackers(run / "star_trackers.csv", sort=True, dedupe=True, instrument=inst)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
-    use, excluded = [], []
-    for h in st.heads:
-        if h.index not in q_TA:
-            excluded.append((h.index, "no_calibrated_mount"))
-        elif not np.any(h.use):
-            excluded.append((h.index, "never_valid"))
-        else:
-            use.append(h)
-    if len(use) < 2:
-        raise InputError(
-            f"{len(use)} head(s) with data and a calibrated mount (excluded: {excluded}); the cluster "
-            "attitude needs two"
-        )
-    t_query = None
-    if times is not None or start_s is not None or stop_s is not None or step_s is not None:
-        t_query = query_times(start_s, stop_s, step_s, times)
-    specs = [inst.head(h.index) for h in use]
-    rec = reconstruct_attitude(
-        [h.t_s for h in use],
-        [h.q_TI for h in use],
-        [h.use for h in use],
-        np.array([q_TA[h.index] for h in use]),
-        np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC,
-        np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC,
-        q_VA,
-        cov_VA,
-        t_query,
-        head_ids=[h.index for h in use],
-        head_names=[h.name for h in use],
-        extrapolate_s=extrapolate_s,
-        max_gap=settings["max_gap_s"],
-        max_rate=settings["max_rate_deg_s"] * DEG,
-        window=int(settings["smoother_window"]),
-        order=int(settings["smoother_order"]),
+    rec, excluded = _reconstruct_heads(
+        st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s
     )
     epoch_text = st.header["epoch"]
     t_ref = epoch_text.rstrip("Z")

@@ -49,6 +49,7 @@ import numpy as np
 
 from ..constants import ARCSEC, DEG
 from ..errors import InputError, ParseError
+from ._frozen import freeze_fields
 
 __all__ = ["REFINE_FORMAT", "RefineOutcome", "refine_run"]
 
@@ -58,7 +59,7 @@ AXES = ("v1 (roll about the line of sight)", "v2", "v3")
 
 @dataclasses.dataclass(frozen=True)
 class RefineOutcome:
-    """What :func:`refine_run` computed and wrote.
+    """What :func:`refine_run` computed and wrote; immutable (read-only arrays, dicts and lists).
 
     Attributes
     ----------
@@ -76,6 +77,9 @@ class RefineOutcome:
     cov_cold: np.ndarray
     body: dict
     paths: tuple
+
+    def __post_init__(self):
+        freeze_fields(self)
 
 
 def _pass_cluster(st, inst, q_TA, settings, t_lo, t_hi):
