@@ -6,6 +6,11 @@ Tracker Cluster" ([SB], see ``docs/references.md``). Subpackages, in import orde
 Savitzky-Golay, vector splines, the attitude smoother); the sky, frames, instruments, simulation
 and calibration layers follow.
 
+The jobs (``boresight.jobs``) are the Python API, one function per command on run directories, and
+on arrays for the calibration and the reconstruction: ``boresight.jobs.calibrate.calibrate`` and
+``boresight.jobs.reconstruct.reconstruct`` on the inputs of ``boresight.jobs.inputs``, with immutable
+results (``docs/api.md``).
+
 Importing ``boresight`` is cheap: subpackages load on first use.
 """
 
