@@ -337,3 +337,11 @@ def test_repeated_time_tag_of_a_head_is_refused(loaded):
     bad = dataclasses.replace(loaded, trackers=dataclasses.replace(tr, t_s=t), source=None)
     with pytest.raises(InputError, match="twice"):
         calibrate(bad)
+
+
+def test_changed_arrays_with_the_file_source_are_refused(loaded):
+    tr = loaded.trackers
+    keep = np.arange(tr.t_s.size) % 7 != 0
+    fewer = TrackerTelemetry(tr.t_s[keep], tr.head[keep], tr.q_TI[keep], tr.valid[keep], tr.flags[keep])
+    with pytest.raises(InputError, match="source=None"):
+        calibrate(dataclasses.replace(loaded, trackers=fewer))

@@ -404,6 +404,13 @@ def run_data(inputs):
         accounting = MappingProxyType(acc)
     else:
         accounting = src.accounting
+        got = {"star_trackers": st.accounting.n_used, "telescope_stars": tel.accounting.n_used}
+        read = {k: accounting[k].n_used for k in got}
+        if got != read:
+            raise InputError(
+                f"the arrays no longer match the files of {src.run_dir} they were read from (records used "
+                f"{got}, read {read}): pass source=None with changed arrays"
+            )
     return RunData(
         run_dir="" if src is None else src.run_dir,
         instrument=inputs.instrument,
