@@ -3,8 +3,8 @@
 Every ``import`` of every module under ``src/boresight`` is read with :mod:`ast` (function-level
 imports included) and mapped to its subpackage. The order, lowest first (``docs/architecture.md``)::
 
-    constants, errors, _checks, _atomic, _toml  <-  attitude  <-  smoothing  <-  sky, frames  <-  instruments
-    <-  simulation, calibration  <-  io, plots  <-  jobs  <-  studies  <-  cli
+    constants, errors, _checks, _lexing, _atomic, _toml  <-  attitude  <-  smoothing  <-  sky, frames
+    <-  instruments  <-  simulation, calibration  <-  io, plots  <-  jobs  <-  studies  <-  cli
 
 Subpackages that share a layer may import one another, but the graph of imports between different
 subpackages has no cycle.
@@ -20,7 +20,7 @@ import boresight
 PACKAGE = pathlib.Path(boresight.__file__).parent
 
 LAYERS = (
-    ("boresight", "constants", "errors", "_checks", "_atomic", "_toml"),
+    ("boresight", "constants", "errors", "_checks", "_lexing", "_atomic", "_toml"),
     ("attitude",),
     ("smoothing",),
     ("sky", "frames"),

@@ -492,7 +492,7 @@ def test_user_error_is_one_line_exit_2(base, tmp_path, capsys, monkeypatch, argv
     ctx["fifo"] = tmp_path / "a_fifo"
     os.mkfifo(ctx["fifo"])
     if setup == "cap":
-        import boresight.io._lexing as lexing
+        import boresight._lexing as lexing
 
         monkeypatch.setattr(lexing, "MAX_FILE_BYTES", 1000)
     elif setup is not None:

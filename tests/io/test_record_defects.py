@@ -208,7 +208,7 @@ def test_streamed_reading_across_blocks_equals_whole_file_parsing(tmp_path):
     """A file of several read blocks gives the arrays of the whole-file parser, bit for bit."""
     import sys
 
-    from boresight.io._lexing import parse_records, read_text_lines
+    from boresight._lexing import parse_records, read_text_lines
     from boresight.io.telemetry import STAR_TRACKER_COLUMNS
 
     sys.path.insert(0, str(pathlib.Path(__file__).parents[2] / "benchmarks"))
@@ -230,10 +230,10 @@ def test_streamed_reading_across_blocks_equals_whole_file_parsing(tmp_path):
 @pytest.mark.parametrize(
     ("module", "cap", "reader", "path"),
     [
-        ("boresight.io._lexing", "MAX_FILE_BYTES", read_star_trackers, DATA / "star_trackers_small.csv"),
-        ("boresight.io._lexing", "MAX_FILE_BYTES", read_telescope_stars, DATA / "telescope_stars_small.csv"),
-        ("boresight.frames._parsing", "MAX_FILE_BYTES", read_orbit_csv, FRAMES / "sample_orbit.csv"),
-        ("boresight.frames._parsing", "MAX_FILE_BYTES", read_oem, FRAMES / "sample.oem"),
+        ("boresight._lexing", "MAX_FILE_BYTES", read_star_trackers, DATA / "star_trackers_small.csv"),
+        ("boresight._lexing", "MAX_FILE_BYTES", read_telescope_stars, DATA / "telescope_stars_small.csv"),
+        ("boresight._lexing", "MAX_EPHEMERIS_BYTES", read_orbit_csv, FRAMES / "sample_orbit.csv"),
+        ("boresight._lexing", "MAX_EPHEMERIS_BYTES", read_oem, FRAMES / "sample.oem"),
         ("boresight.sky.csv_catalog", "MAX_CATALOG_BYTES", "catalog", None),
     ],
     ids=["star_trackers", "telescope", "orbit_csv", "oem", "catalog"],

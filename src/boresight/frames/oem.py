@@ -1,7 +1,7 @@
 """CCSDS Orbit Ephemeris Message (OEM), KVN form, versions 2.0 and 3.0 (CCSDS 502.0-B-2/-3).
 
 :func:`read_oem` returns an :class:`~boresight.frames.ephemeris_table.EphemerisTable` and follows
-the rules shared with the orbit CSV reader (:mod:`boresight.frames._parsing`: one
+the rules shared with the orbit CSV reader (:mod:`boresight._lexing`: one
 :class:`~boresight.errors.ParseError` naming file, line, field and text; BOM and CRLF accepted; plain
 decimal numbers within bounds; strictly increasing time tags). :func:`write_oem` writes OEM 2.0.
 
@@ -30,8 +30,7 @@ import re
 import numpy as np
 
 from .._atomic import write_text_atomic
-from ..errors import InputError, ParseError
-from ._parsing import (
+from .._lexing import (
     MAX_POS_M,
     MAX_VEL_M_S,
     TIME_SCALES,
@@ -41,6 +40,7 @@ from ._parsing import (
     read_lines,
     store_once,
 )
+from ..errors import InputError, ParseError
 from .ephemeris_table import EphemerisTable
 from .time import SECONDS_PER_DAY, Epoch
 

@@ -1,7 +1,7 @@
 """The boresight orbit CSV (``docs/formats.md``), format version 1: reader and writer.
 
 The reader returns an :class:`~boresight.frames.ephemeris_table.EphemerisTable` and follows the
-rules shared with the OEM reader (:mod:`boresight.frames._parsing`: one :class:`~boresight.errors.ParseError`
+rules shared with the OEM reader (:mod:`boresight._lexing`: one :class:`~boresight.errors.ParseError`
 naming file, line, field and text; BOM and CRLF accepted; plain decimal numbers within bounds;
 strictly increasing time tags).
 
@@ -27,8 +27,7 @@ anywhere; blank lines are skipped. Columns are exactly the seven above (metres, 
 import numpy as np
 
 from .._atomic import write_text_atomic
-from ..errors import InputError, ParseError
-from ._parsing import (
+from .._lexing import (
     MAX_POS_M,
     MAX_T_S,
     MAX_VEL_M_S,
@@ -40,6 +39,7 @@ from ._parsing import (
     read_lines,
     store_once,
 )
+from ..errors import InputError, ParseError
 from .ephemeris_table import EphemerisTable
 from .time import Epoch
 

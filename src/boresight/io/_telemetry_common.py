@@ -24,8 +24,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._lexing import quiet
 from ..errors import InputError, ParseError
-from ..frames._parsing import quiet
 from ..frames.time import Epoch
 from .telemetry import TELEMETRY_VERSION
 

@@ -61,10 +61,10 @@ import re
 import numpy as np
 
 from .._atomic import write_text_atomic
+from .._lexing import parse_number, read_lines
 from ..attitude import dcm_from_quat, quat_from_dcm
 from ..constants import DEG
 from ..errors import InputError, ParseError
-from ..frames._parsing import parse_number, read_lines
 from ._kvn import DEFAULT_FRAME_NAMES, KVN_LINE, NORM_MAX, TEXT, epoch_problem, number_text
 from .apm_message import TIME_SYSTEMS, ApmQuaternion
 

@@ -32,10 +32,9 @@ import warnings
 
 import numpy as np
 
+from .._lexing import MAX_FILE_BYTES, parse_number, read_lines
 from ..errors import DataRepairWarning, InputError, ParseError
-from ..frames._parsing import parse_number, read_lines
 from ._kvn import KVN_LINE, NORM_KEEP, NORM_MAX, STRUCT, STRUCT_LINE, TEXT, store_keyword
-from ._lexing import MAX_FILE_BYTES
 from .aem_message import (
     AEM_HEADER_KEYS,
     AEM_MAX_ANGVEL_DEG_S,

@@ -18,9 +18,9 @@ import warnings
 
 import numpy as np
 
+from .._lexing import parse_number, read_lines
 from ..constants import ARCSEC
 from ..errors import DataRepairWarning, InputError, ParseError
-from ..frames._parsing import parse_number, read_lines
 from ._kvn import (
     DEFAULT_FRAME_NAMES,
     KVN_LINE,

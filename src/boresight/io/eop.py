@@ -31,10 +31,9 @@ from dataclasses import dataclass
 import erfa
 import numpy as np
 
+from .._lexing import ascii_lines, check_increasing, parse_number, read_file_bytes
 from ..errors import InputError, ParseError
-from ..frames._parsing import check_increasing, parse_number
 from ..frames.eop import METHODS, EarthOrientation
-from ._lexing import ascii_lines, read_file_bytes
 
 __all__ = ["MAX_EOP_BYTES", "EopReadInfo", "read_eop_c04", "read_finals2000a"]
 

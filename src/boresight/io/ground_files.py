@@ -16,7 +16,7 @@ Formats in ``docs/formats.md`` (the header style of the telemetry files, :mod:`b
 The writers use ``repr`` for every number (byte-identical reruns) and write atomically. The readers
 (:func:`read_ground_points`, :func:`read_ground_transits`) refuse any defect with one
 :class:`~boresight.errors.ParseError` naming file, line, field and text (text rules:
-:mod:`boresight.io._lexing`; header, record and ordering rules shared with the telemetry readers:
+:mod:`boresight._lexing`; header, record and ordering rules shared with the telemetry readers:
 :mod:`boresight.io._telemetry_common`). Point ids are non-negative integers of at most 9 digits,
 unique in the points file; a transit's ``point_id`` must be one of them and appears at most once.
 """
@@ -29,11 +29,10 @@ from types import MappingProxyType
 import numpy as np
 
 from .._atomic import write_text_atomic
+from .._lexing import check_columns, parse_header, parse_records, read_text_lines
 from ..constants import ARCSEC, DEG
 from ..errors import InputError, ParseError
-from ..frames._parsing import check_columns
 from ..frames.time import Epoch
-from ._lexing import parse_header, parse_records, read_text_lines
 from ._telemetry_common import (
     StreamAccounting,
     check_records,

@@ -28,10 +28,9 @@ import re
 import tomllib
 from dataclasses import dataclass, fields
 
+from .._lexing import quiet, read_file_bytes
 from ..errors import InputError, ParseError
-from ..frames._parsing import quiet
 from ..frames.time import Epoch
-from ._lexing import read_file_bytes
 
 __all__ = [
     "INSTRUMENT_FORMAT",

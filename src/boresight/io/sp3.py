@@ -56,12 +56,11 @@ from dataclasses import dataclass
 import erfa
 import numpy as np
 
+from .._lexing import ascii_lines, check_increasing, parse_number, quiet, read_file_bytes
 from ..errors import InputError, ParseError
-from ..frames._parsing import check_increasing, parse_number, quiet
 from ..frames.earth import gcrs_from_itrs
 from ..frames.ephemeris_table import EphemerisTable
 from ..frames.time import SECONDS_PER_DAY, Epoch
-from ._lexing import ascii_lines, read_file_bytes
 from ._telemetry_common import StreamAccounting, frozen_array
 
 __all__ = ["BAD_VALUE", "MAX_SP3_BYTES", "SP3File", "read_sp3", "read_sp3_file", "sp3_ephemeris"]

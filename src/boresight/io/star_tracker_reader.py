@@ -54,12 +54,11 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._lexing import check_columns, stream_table
 from ..attitude import compose, conj, quat_from_rotvec, rotvec_from_quat
 from ..constants import ARCSEC
 from ..errors import InputError
-from ..frames._parsing import check_columns
 from ..frames.time import Epoch
-from ._lexing import stream_table
 from ._telemetry_common import (
     MAX_T_S,
     RecordDefects,

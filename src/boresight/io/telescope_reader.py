@@ -38,9 +38,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..frames._parsing import check_columns
+from .._lexing import check_columns, stream_table
 from ..frames.time import Epoch
-from ._lexing import stream_table
 from ._telemetry_common import (
     MAX_T_S,
     RecordDefects,

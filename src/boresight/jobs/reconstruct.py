@@ -134,9 +134,8 @@ def read_calibration(report_dir):
 
 def read_times_file(path, epoch=None, time_scale=None):
     """Query times [s] from a times CSV (module docstring); ParseError naming file, line and field."""
-    from ..frames._parsing import check_columns, check_increasing
+    from .._lexing import check_columns, check_increasing, parse_header, parse_records, read_text_lines
     from ..frames.time import Epoch
-    from ..io._lexing import parse_header, parse_records, read_text_lines
 
     path = pathlib.Path(path)
     lines = read_text_lines(path)

@@ -1,11 +1,20 @@
-"""Text-level rules shared by the validating readers (docs/reliability.md §23): bytes to lines, ``#`` header
-blocks, column lines and the records of a telemetry CSV, each defect one :class:`ParseError`.
+"""The one lexer of the package's text readers (docs/reliability.md §23-24): bytes to text and lines,
+numbers, ``#`` header blocks, column lines, the records of a telemetry CSV, time-tag order; each defect
+one :class:`~boresight.errors.ParseError` naming the file, line, field and text.
+
+Every validating reader uses it: the telemetry, ground-point and instrument readers (:mod:`boresight.io`),
+the orbit CSV and CCSDS OEM readers (:mod:`boresight.frames`), the CCSDS APM/AEM/ACM readers, the SP3 and
+IERS EOP readers and the CSV star catalog (:mod:`boresight.sky.csv_catalog`). It sits at the bottom of
+the import layers (docs/architecture.md) so that ``frames`` and ``io`` share it.
 
 Rules
 -----
 * A file is UTF-8; a byte-order mark at its start is stripped; lines end with ``\\n`` or ``\\r\\n``.
-  An empty file, a file over :data:`MAX_FILE_BYTES`, a line over :data:`MAX_LINE` characters, a NUL
-  or a lone CR, and a last line without its line end (a truncated file) are errors.
+  A file over its reader's cap (:data:`MAX_FILE_BYTES` for telemetry, :data:`MAX_EPHEMERIS_BYTES` for
+  ephemeris and KVN files), a line over :data:`MAX_LINE` characters, a NUL or a lone CR, and a last
+  line without its line end (a truncated file: the cut record could parse as another number) are
+  errors; so is an empty table file. A path that is not a regular file (a directory, FIFO or device)
+  is named as such.
 * Header lines are ``# key: value``; ``##`` lines are free comments. Keys are known per format
   (an unknown key is an error, with the known ones), given once (a repeat names the first line),
   and the mandatory ones must all precede the column line.
@@ -15,6 +24,10 @@ Rules
   non-finite records one by one accepts ``nan``/``inf`` and rejects them itself); integers are at
   most 9 digits. The grammar is unambiguous so that matching is linear in the line length (no hang
   on hostile input).
+* The ephemeris readers' numbers are finite, with ``|x| ≤ 1e12 m``, ``|v| ≤ 1e6 m/s`` and
+  ``|t| ≤ 1e11 s`` (:func:`parse_number`).
+* Time tags must be strictly increasing: a repeated or earlier epoch names both lines
+  (docs/reliability.md §8). A keyword given twice names the line of its first occurrence.
 * The telemetry readers stream their file (:func:`stream_table`): blocks of 1 MB, no line of text
   kept, the few lines an error quotes read back (bounded memory, docs/reliability.md §29).
 """
@@ -26,33 +39,69 @@ import warnings
 
 import numpy as np
 
-from .._checks import read_input_bytes
-from ..errors import ParseError
+from ._checks import path_kind, read_input_bytes
+from .errors import ParseError
 
 __all__ = [
     "HEADER_MAX_LINES",
+    "MAX_EPHEMERIS_BYTES",
     "MAX_FILE_BYTES",
     "MAX_LINE",
+    "MAX_POS_M",
+    "MAX_T_S",
+    "MAX_VEL_M_S",
+    "TIME_SCALES",
     "FileLines",
     "Header",
     "ascii_lines",
+    "check_columns",
+    "check_increasing",
+    "decode_utf8",
     "parse_header",
+    "parse_number",
     "parse_records",
+    "quiet",
     "read_file_bytes",
+    "read_lines",
+    "read_text",
     "read_text_lines",
+    "store_once",
     "stream_table",
 ]
 
 MAX_FILE_BYTES = 1 << 30
-"""Largest file a reader accepts [bytes] (bounded memory: ~30 M tracker records)."""
+"""Largest telemetry or table file a reader accepts [bytes] (bounded memory: ~30 M tracker records)."""
+MAX_EPHEMERIS_BYTES = 1 << 28
+"""Largest ephemeris or KVN file a reader accepts [bytes] (~2 M orbit records; bounded memory)."""
 MAX_LINE = 10_000
 """Longest accepted line [characters]."""
+TIME_SCALES = ("UTC", "TAI", "TT", "TDB")
+"""Time scales the ephemeris files may use."""
+MAX_POS_M = 1e12
+MAX_VEL_M_S = 1e6
+MAX_T_S = 1e11
 
 NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
 INT = r"\d{1,9}"
 _NUM_RX = re.compile(NUM)
 _INT_RX = re.compile(INT)
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_BOM = b"\xef\xbb\xbf"
+
+
+def decode_utf8(path, data, *, first_line=1, strip_bom=True):
+    """The text of the UTF-8 bytes ``data`` read from ``path`` (a leading byte-order mark removed).
+
+    A ParseError ``not UTF-8 text (byte N)`` naming the line otherwise; ``first_line`` is the line
+    number of the first byte of ``data`` (a block of a streamed file).
+    """
+    if strip_bom and data.startswith(_BOM):
+        data = data[3:]
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = first_line + data[: exc.start].count(b"\n")
+        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
 
 
 def read_file_bytes(path, max_bytes=None):
@@ -61,20 +110,26 @@ def read_file_bytes(path, max_bytes=None):
     return read_input_bytes(path, MAX_FILE_BYTES if max_bytes is None else max_bytes)
 
 
-def read_text_lines(path, max_bytes=None):
-    """The text lines of ``path`` (line ends removed); a ParseError for any rule of the module docstring."""
+def read_text(path, max_bytes=None):
+    """The text of the UTF-8 file ``path``: :func:`read_file_bytes` then :func:`decode_utf8`."""
+    return decode_utf8(path, read_file_bytes(path, max_bytes))
+
+
+def read_text_lines(path, max_bytes=None, *, end_markers=(), allow_empty=False):
+    """The text lines of ``path`` (line ends removed); a ParseError for any rule of the module docstring.
+
+    ``end_markers``: keywords that close a complete file of the format (e.g. ``DATA_STOP`` of a CCSDS
+    message). A last line that is one of them needs no line end: the structure itself shows the file
+    is whole (published examples, e.g. Orekit's, end without one); any other unended line is refused.
+    ``allow_empty`` returns no lines for an empty file, leaving the reader to say what is missing.
+    """
     path = pathlib.Path(path)
     data = read_file_bytes(path, max_bytes)
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
-    if not data.strip():
+    if not allow_empty and not data.removeprefix(_BOM).strip():
         raise ParseError("empty file (expected a '#' header block, a column line and records)", path=path)
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
-    lines = text.split("\n")
+    lines = decode_utf8(path, data).split("\n")
+    if lines[-1] != "" and lines[-1].strip() in end_markers:
+        lines.append("")
     if lines[-1] != "":
         raise ParseError(
             "the last line has no line end: truncated file? (complete the record and end it with a newline)",
@@ -82,7 +137,7 @@ def read_text_lines(path, max_bytes=None):
             line=len(lines),
             text=lines[-1],
         )
-    lines.pop()
+    lines.pop()  # the final newline ends the last line
     for k, ln in enumerate(lines):
         if ln.endswith("\r"):
             ln = ln[:-1]
@@ -92,6 +147,31 @@ def read_text_lines(path, max_bytes=None):
         if "\x00" in ln or "\r" in ln:
             raise ParseError("control character (NUL or lone CR) in line", path=path, line=k + 1, text=ln)
     return lines
+
+
+def read_lines(path, *, end_markers=()):
+    """The lines of an ephemeris or KVN file: :func:`read_text_lines` with the cap
+    :data:`MAX_EPHEMERIS_BYTES`, an empty file giving no lines (the format's reader says what is missing)."""
+    return read_text_lines(path, MAX_EPHEMERIS_BYTES, end_markers=end_markers, allow_empty=True)
+
+
+def parse_number(tok, *, path, line, field, text, bound):
+    """``float(tok)`` for a plain decimal literal with ``|value| ≤ bound``; else a ParseError."""
+    tok = tok.strip()
+    if not _NUM_RX.fullmatch(tok):
+        raise ParseError(
+            f"expected a decimal number, got {tok!r}", path=path, line=line, field=field, text=text
+        )
+    x = float(tok)
+    if not np.isfinite(x) or abs(x) > bound:
+        raise ParseError(
+            f"number {tok!r} is out of range (|value| <= {bound:g})",
+            path=path,
+            line=line,
+            field=field,
+            text=text,
+        )
+    return x
 
 
 class Header:
@@ -307,14 +387,6 @@ def _line_checks(path, text, first_line):
     return text
 
 
-def _decode(path, raw, first_line):
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = first_line + raw[: exc.start].count(b"\n")
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
-
-
 def stream_table(path, known, required, names, kinds, header_checks, *, nonfinite=False, max_bytes=None):
     """Read a telemetry CSV (the rules of the module docstring) with memory bounded by its arrays.
 
@@ -337,8 +409,6 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
     """
     path = pathlib.Path(path)
     cap = MAX_FILE_BYTES if max_bytes is None else max_bytes
-    from .._checks import path_kind
-
     kind = path_kind(path)
     if kind != "a regular file":
         what = "no such file" if kind == "missing" else f"it is {kind}, not a regular file"
@@ -361,7 +431,7 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
             seen_text = False
             while True:  # the header block and the column line, one line at a time
                 raw = fh.readline(MAX_LINE + 3)
-                if not head and raw.startswith(b"\xef\xbb\xbf"):
+                if not head and raw.startswith(_BOM):
                     raw = raw[3:]
                 if not raw:
                     if not seen_text:
@@ -382,9 +452,9 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
                         "with a newline)",
                         path=path,
                         line=n,
-                        text=_decode(path, raw, n)[:MAX_LINE],
+                        text=decode_utf8(path, raw, first_line=n, strip_bom=False)[:MAX_LINE],
                     )
-                text = _line_checks(path, _decode(path, raw, n), n)[:-1]
+                text = _line_checks(path, decode_utf8(path, raw, first_line=n, strip_bom=False), n)[:-1]
                 seen_text = seen_text or bool(text.strip())
                 head.append(text)
                 s = text.strip()
@@ -415,11 +485,13 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
                         f"line longer than {MAX_LINE} characters",
                         path=path,
                         line=first,
-                        text=_decode(path, rest[:80], first)[:80],
+                        text=decode_utf8(path, rest[:80], first_line=first, strip_bom=False)[:80],
                     )
                 if not cut:
                     continue
-                text = _line_checks(path, _decode(path, data[:cut], first), first)
+                text = _line_checks(
+                    path, decode_utf8(path, data[:cut], first_line=first, strip_bom=False), first
+                )
                 del data
                 body = text.split("\n")
                 body.pop()
@@ -447,7 +519,7 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
                     "newline)",
                     path=path,
                     line=first,
-                    text=_decode(path, rest, first)[:MAX_LINE],
+                    text=decode_utf8(path, rest, first_line=first, strip_bom=False)[:MAX_LINE],
                 )
     except OSError as exc:
         raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
@@ -479,3 +551,60 @@ def ascii_lines(path, data, max_line):
             raise ParseError("control character (CR, NUL or TAB) in line", path=path, line=k, text=ln)
         out.append(ln)
     return out
+
+
+# ------------------------------------------------------------------------------------ column lines, order
+def check_columns(path, line_no, text, expected, *, strip=False):
+    """The column line ``text`` (line ``line_no``) must be exactly ``expected``, in order.
+
+    ``strip`` ignores blanks around the names.
+    """
+    got = [c.strip() for c in text.split(",")] if strip else text.split(",")
+    if len(got) != len(expected):
+        raise ParseError(
+            f"expected {len(expected)} columns {','.join(expected)}, got {len(got)}",
+            path=path,
+            line=line_no,
+            text=text,
+        )
+    for j, (g, e) in enumerate(zip(got, expected, strict=True), start=1):
+        if g != e:
+            raise ParseError(
+                f"expected column {j} named {e!r} (names carry units; order is fixed), got {g!r}",
+                path=path,
+                line=line_no,
+                field=f"column {j}",
+                text=text,
+            )
+
+
+def check_increasing(t, lines, path, what="t_s"):
+    """Strictly increasing times ``t`` (records at ``lines``); else a ParseError naming both lines."""
+    dt = np.diff(t)
+    if np.any(~(dt > 0)):
+        k = int(np.flatnonzero(~(dt > 0))[0])
+        kind = "duplicates" if dt[k] == 0 else "is earlier than"
+        raise ParseError(
+            f"time tag {kind} the previous record at line {lines[k]} ({what} must be strictly increasing)",
+            path=path,
+            line=lines[k + 1],
+            field=what,
+        )
+
+
+def store_once(values, value_lines, key, value, *, path, line, text, what="keyword"):
+    """Set ``values[key] = value`` (and its line); a ParseError if ``key`` was given before."""
+    if key in values:
+        raise ParseError(
+            f"{what} repeated (first at line {value_lines[key]})", path=path, line=line, field=key, text=text
+        )
+    values[key], value_lines[key] = value, line
+
+
+def quiet(fn, *args):
+    """Call ``fn``, returning ``(result, messages)`` of the warnings it raised, ERFA's 'dubious year'
+    (leap seconds after the installed table's horizon are assumed unchanged) excepted."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args)
+    return out, [str(w.message) for w in caught if "dubious year" not in str(w.message)]
