@@ -10,7 +10,7 @@ the field (docs/reliability.md §23, §28), never a failure further on.
 import json
 import math
 
-from .._checks import read_input_bytes
+from .._lexing import read_text
 from ..errors import ParseError
 
 __all__ = ["MAX_RESULT_BYTES", "RESULT_CLUSTER_KEYS", "read_result_cluster_settings"]
@@ -50,11 +50,9 @@ def read_result_cluster_settings(path):
         The file cannot be read, is not JSON, or a field is missing or out of range; the message
         names the file and the field (``config.cluster.max_gap_s`` ...).
     """
-    data = read_input_bytes(path, MAX_RESULT_BYTES)
+    text = read_text(path, MAX_RESULT_BYTES)
     try:
-        doc = json.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+        doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
     except RecursionError:

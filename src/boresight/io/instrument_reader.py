@@ -28,7 +28,7 @@ import re
 import tomllib
 from dataclasses import dataclass, fields
 
-from .._lexing import quiet, read_file_bytes
+from .._lexing import quiet, read_text
 from ..errors import InputError, ParseError
 from ..frames.time import Epoch
 
@@ -371,12 +371,7 @@ def _build(ctx, cls, data, prefix):
 
 
 def _load_toml(path):
-    raw = read_file_bytes(path)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path, line=line) from None
+    text = read_text(path)
     if not text.strip():
         raise ParseError("empty file (expected the instrument description)", path=path)
     try:

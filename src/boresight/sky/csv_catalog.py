@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 
-from .._checks import read_input_bytes
+from .._lexing import read_text
 from ..constants import DEG, MAS
 from ..errors import InputError, ParseError
 from .catalog import Catalog, radec_from_unit, unit_from_radec
@@ -104,11 +104,7 @@ def load_csv(path):
         ICRS at the declared epoch.
     """
     path = pathlib.Path(path)
-    raw = read_input_bytes(path, MAX_CATALOG_BYTES)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ParseError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    text = read_text(path, MAX_CATALOG_BYTES)
     lines = text.splitlines()
     if text and not text.endswith("\n"):
         raise ParseError(
