@@ -1,17 +1,15 @@
-"""Ground reference points: CSV, apparent directions (light time, aberration), TDI registration."""
+"""Ground reference points: apparent directions (light time, aberration), TDI registration."""
 
 import numpy as np
 import pytest
 
-from boresight.constants import ARCSEC, DEG, SPEED_OF_LIGHT_M_S
-from boresight.errors import InputError, ParseError
+from boresight.constants import ARCSEC, SPEED_OF_LIGHT_M_S
+from boresight.errors import InputError
 from boresight.simulation.ground_points import (
     GROUND_LOSS_REASONS,
     ReferencePoints,
     _ground_state,
-    read_reference_points_csv,
     register_ground_points,
-    write_reference_points_csv,
 )
 from boresight.sky.ground_direction import ground_line_of_sight_I
 
@@ -34,42 +32,7 @@ def _register(seed, **kw):
     return reg, (orbit, geometry, points, truth)
 
 
-def test_csv_round_trip(tmp_path):
-    *_, points, _, _ = polygon_pass()
-    path = tmp_path / "ground_points.csv"
-    write_reference_points_csv(path, points)
-    back = read_reference_points_csv(path)
-    assert np.array_equal(back.id, points.id)
-    assert np.max(np.abs(back.lat - points.lat)) < 1e-10 * DEG  # 10 decimals of a degree (11 µm)
-    assert np.max(np.abs(back.height - points.height)) <= 5e-4
-    text = path.read_text()
-    assert text.startswith("# boresight reference points v1")
-    assert "id,height_m,lat_deg,lon_deg" in text
-
-
-@pytest.mark.parametrize(
-    ("row", "field"),
-    [
-        ("1,10.0,95.0,10.0", "lat_deg"),
-        ("1,10.0,abc,10.0", "lat_deg"),
-        ("x,10.0,5.0,10.0", "id"),
-        ("1,2,3", None),
-    ],
-)
-def test_csv_errors_name_line_and_field(tmp_path, row, field):
-    path = tmp_path / "bad.csv"
-    path.write_text("# c\nid,height_m,lat_deg,lon_deg\n" + row + "\n")
-    with pytest.raises(ParseError) as info:
-        read_reference_points_csv(path)
-    assert info.value.line == 3
-    assert info.value.field == field
-
-
-def test_duplicate_ids_refused(tmp_path):
-    path = tmp_path / "dup.csv"
-    path.write_text("id,height_m,lat_deg,lon_deg\n1,0,10,10\n1,0,10.1,10\n")
-    with pytest.raises(ParseError, match="duplicate id 1"):
-        read_reference_points_csv(path)
+def test_duplicate_ids_refused():
     with pytest.raises(InputError, match="ids must be unique"):
         ReferencePoints(id=[1, 1], lat=[0.1, 0.2], lon=[0.0, 0.0], height=[0.0, 0.0])
 

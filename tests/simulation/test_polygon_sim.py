@@ -7,11 +7,11 @@ import pytest
 
 from boresight.attitude import compose, conj, rotvec_from_quat
 from boresight.constants import ARCSEC
-from boresight.errors import ParseError
+from boresight.errors import InputError, ParseError
 from boresight.io.ground_files import read_ground_points, read_ground_transits
 from boresight.io.run_writer import POLYGON_FILES, write_run
+from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import load_scenario, parse_scenario
-from boresight.simulation.ground_points import read_reference_points_csv
 from boresight.simulation.run import simulate
 from boresight.simulation.scenario import BUILTIN_SCENARIOS
 from boresight.simulation.scenario_schema import POLYGON_TRACKER_MARGIN_S
@@ -88,8 +88,6 @@ def test_ground_files_round_trip(runs):
     for name in ("id", "lat", "lon", "height"):
         assert np.allclose(getattr(pts.points, name), getattr(truth, name), rtol=1e-15, atol=0)
     assert pts.position_sigma_m == 0.3
-    # the simulation layer's reader of user polygons reads the run file too
-    assert np.array_equal(read_reference_points_csv(run / "ground_points.csv").id, truth.id)
     gt = read_ground_transits(run / "ground_transits.csv", chip_columns=(2048,) * 5, tdi_stages=128)
     reg = poly.polygon.registrations
     for name in ("t_s", "chip", "column_px", "drift_px", "point_id"):
@@ -100,3 +98,22 @@ def test_ground_files_round_trip(runs):
     # the orbit tables run on to the end of the pass
     last = (run / "orbit.csv").read_text().splitlines()[-1]
     assert float(last.split(",")[0]) == poly.polygon.t_trackers_s[1]
+
+
+def test_points_csv_is_read_by_the_io_layer(runs, tmp_path):
+    """A scenario's ``points_csv`` (a run's ground_points.csv) is read by io and simulated as given."""
+    poly, _, base = runs
+    text = load_scenario("paper-earth-polygon").text
+    assert text.count("[polygon]\n") == 1
+    text = text.replace(
+        "[polygon]\n", f"[polygon]\npoints_csv = {str(base / 'poly' / 'ground_points.csv')!r}\n"
+    )
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    result, _ = simulate_to_dir(path, tmp_path / "run")
+    got, truth = result.polygon.points, poly.polygon.points
+    assert np.array_equal(got.id, truth.id)
+    for name in ("lat", "lon", "height"):
+        assert np.allclose(getattr(got, name), getattr(truth, name), rtol=1e-15, atol=0)
+    with pytest.raises(InputError, match="points_csv"):
+        simulate(path)

@@ -3,10 +3,10 @@
 Formats in ``docs/formats.md`` (the header style of the telemetry files, :mod:`boresight.io.telemetry`):
 
 * ``ground_points.csv`` (format ``boresight-ground-points-csv`` 1): the surveyed polygon reference
-  points, ``id,height_m,lat_deg,lon_deg`` (WGS84, the columns of
-  :func:`boresight.simulation.ground_points.read_reference_points_csv`, which reads these files too),
-  header keys ``format``, ``format_version``, ``datum``, ``position_sigma_m`` (1σ per axis of the
-  survey), ``records``.
+  points, ``id,height_m,lat_deg,lon_deg`` (WGS84; also the format of a scenario's
+  ``[polygon] points_csv``, read here for :func:`boresight.jobs.simulate.simulate_to_dir`), header
+  keys ``format``, ``format_version``, ``datum``, ``position_sigma_m`` (1σ per axis of the survey),
+  ``records``.
 * ``ground_transits.csv`` (format ``boresight-ground-transits-csv`` 1): the TDI registrations of the
   points, ``t_s,chip,column_px,drift_px,point_id``, header keys ``format``, ``format_version``,
   ``time_scale``, ``epoch``, ``frames``, ``centroid_sigma_arcsec``, ``drift_sigma_px``,

@@ -4,12 +4,14 @@
 :func:`boresight.io.run_writer.write_run` (formats in ``docs/formats.md``).
 """
 
+import pathlib
 from collections.abc import Callable
 
 from ..io.run_writer import write_run
 from ..simulation.run import simulate
+from ..simulation.scenario import Scenario, load_scenario
 
-__all__ = ["simulate_to_dir"]
+__all__ = ["scenario_points", "simulate_to_dir"]
 
 
 def simulate_to_dir(scenario, run_dir, seed=None, *, progress: Callable | None = None):
@@ -31,7 +33,26 @@ def simulate_to_dir(scenario, run_dir, seed=None, *, progress: Callable | None =
     (SimulationResult, list of str)
         The simulation and the paths written.
     """
-    result = simulate(scenario, seed, progress=progress)
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    result = simulate(sc, seed, points=scenario_points(sc), progress=progress)
     if progress is not None:
         progress("writing", 6, 6)
     return result, write_run(result, run_dir)
+
+
+def scenario_points(scenario):
+    """The surveyed reference points of ``[polygon] points_csv``, or None (no pass, or points drawn).
+
+    The file is a ``ground_points.csv`` (docs/formats.md, e.g. a previous run's), read by
+    :func:`boresight.io.ground_files.read_ground_points`; a relative path is relative to the scenario
+    file. The scenario's ``position_sigma_m`` governs the simulated survey error.
+    """
+    from ..io.ground_files import read_ground_points
+
+    p = scenario.polygon
+    if p is None or not p.points_csv:
+        return None
+    path = pathlib.Path(p.points_csv)
+    if not path.is_absolute() and not scenario.source.startswith("builtin:"):
+        path = pathlib.Path(scenario.source).parent / path
+    return read_ground_points(path).points

@@ -4,19 +4,13 @@
 "with some well-known (strong) points", by "the precise tie to the time moments t_s appearing at the
 electronic images of the polygon's reference points on the electronic photo-frame".
 
-Reference-point CSV (``ground_points.csv``)
--------------------------------------------
-A ``#`` header block, then one row per point::
-
-    # boresight reference points v1
-    # datum: WGS84 geodetic (height above the ellipsoid); frame ITRS
-    # columns: id = integer point id; height_m = ellipsoidal height [m];
-    #          lat_deg = geodetic latitude [deg, north +]; lon_deg = east longitude [deg]
-    id,height_m,lat_deg,lon_deg
-    1,152.300,55.4123456789,49.1234567890
-
-Ids are unique non-negative integers; latitudes in [−90, 90], longitudes in [−180, 360). A malformed
-file is a :class:`~boresight.errors.ParseError` naming the file, line and field.
+Reference-point files
+---------------------
+The surveyed points of a run are the file ``ground_points.csv`` (WGS84 geodetic ``id,height_m,lat_deg,
+lon_deg``; docs/formats.md), written and read by :mod:`boresight.io.ground_files` only: the run writer
+writes :class:`ReferencePoints`; a scenario's ``[polygon] points_csv`` (a file of that format) is read
+by :func:`boresight.jobs.simulate.simulate_to_dir` and handed to the simulation
+(:func:`boresight.simulation.run.simulate`, ``points=``). This module holds no file code.
 
 Apparent direction of a ground point (the one model, used by the program and by the estimators)
 ---------------------------------------------------------------------------------------------------
@@ -46,7 +40,6 @@ surveyed coordinates by an isotropic ``position_sigma_m``. Draws have a fixed la
 candidates (cloud uniform, then 3 × n normals, then 3 × n position normals).
 """
 
-import pathlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,7 +47,7 @@ import numpy as np
 from .._checks import as_float64, check_finite
 from ..attitude import rotate
 from ..constants import ARCSEC, DEG
-from ..errors import InputError, ParseError
+from ..errors import InputError
 from ..frames import itrs_from_geodetic
 from ..instruments import IN_GAP, OFF_CHIP, ON_CHIP, TelescopeGeometry, ccd_velocity, pixel_from_ccd
 from ..instruments.tdi import solve_readout_x3
@@ -66,22 +59,12 @@ __all__ = [
     "GroundTruth",
     "ReferencePoints",
     "polygon_reference_points",
-    "read_reference_points_csv",
     "register_ground_points",
     "transit_time_guess",
-    "write_reference_points_csv",
 ]
 
 GROUND_LOSS_REASONS = ("cloud", "no_crossing", "off_chip", "gap")
 """Reasons a reference point is not registered, in the order they are tested."""
-
-_COLUMNS = ("id", "height_m", "lat_deg", "lon_deg")
-_HEADER = (
-    "# boresight reference points v1",
-    "# datum: WGS84 geodetic (height above the ellipsoid); frame ITRS",
-    "# columns: id = integer point id; height_m = ellipsoidal height [m];",
-    "#          lat_deg = geodetic latitude [deg, north +]; lon_deg = east longitude [deg]",
-)
 
 
 @dataclass(frozen=True)
@@ -128,71 +111,6 @@ class ReferencePoints:
     def r_E(self):
         """ITRS positions [m], shape (n, 3)."""
         return itrs_from_geodetic(self.lat, self.lon, self.height)
-
-
-def write_reference_points_csv(path, points):
-    """Write :class:`ReferencePoints` as the documented CSV (module docstring)."""
-    lines = [*_HEADER, ",".join(_COLUMNS)]
-    for i, h, b, lo in zip(points.id, points.height, points.lat / DEG, points.lon / DEG, strict=True):
-        lines.append(f"{int(i)},{h:.3f},{b:.10f},{lo:.10f}")
-    pathlib.Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
-def read_reference_points_csv(path):
-    """Read the reference-point CSV; a malformed file is a ParseError naming file, line and field."""
-    path = pathlib.Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParseError(f"cannot read reference points: {exc}", path=path) from None
-    rows, header_seen = [], False
-    for no, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        if not header_seen:
-            if tuple(cells) != _COLUMNS:
-                raise ParseError(
-                    f"expected the column line {','.join(_COLUMNS)}", path=path, line=no, text=raw
-                )
-            header_seen = True
-            continue
-        if len(cells) != len(_COLUMNS):
-            raise ParseError(
-                f"expected {len(_COLUMNS)} fields, got {len(cells)}", path=path, line=no, text=raw
-            )
-        vals = []
-        for name, cell in zip(_COLUMNS, cells, strict=True):
-            try:
-                v = int(cell) if name == "id" else float(cell)
-            except ValueError:
-                raise ParseError("not a number", path=path, line=no, field=name, text=raw) from None
-            if name != "id" and not np.isfinite(v):
-                raise ParseError("must be finite", path=path, line=no, field=name, text=raw)
-            vals.append(v)
-        pid, h, b, lo = vals
-        if pid < 0:
-            raise ParseError("ids must be ≥ 0", path=path, line=no, field="id", text=raw)
-        if not -90.0 <= b <= 90.0:
-            raise ParseError(
-                "latitude must be in [-90, 90] deg", path=path, line=no, field="lat_deg", text=raw
-            )
-        if not -180.0 <= lo < 360.0:
-            raise ParseError(
-                "longitude must be in [-180, 360) deg", path=path, line=no, field="lon_deg", text=raw
-            )
-        if not -1.0e4 < h < 1.0e5:
-            raise ParseError(
-                "height must be in (-1e4, 1e5) m", path=path, line=no, field="height_m", text=raw
-            )
-        if any(r[0] == pid for r in rows):
-            raise ParseError(f"duplicate id {pid}", path=path, line=no, field="id", text=raw)
-        rows.append((pid, h, b, lo))
-    if not header_seen:
-        raise ParseError(f"no column line {','.join(_COLUMNS)}", path=path)
-    a = np.array(rows, dtype=np.float64).reshape(-1, 4)
-    return ReferencePoints(id=a[:, 0].astype(np.int64), lat=a[:, 2] * DEG, lon=a[:, 3] * DEG, height=a[:, 1])
 
 
 # --- reference points of a programmed pass ----------------------------------------------------------

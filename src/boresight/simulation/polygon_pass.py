@@ -24,13 +24,13 @@ from the one scenario epoch; the scenario requires the pass to start after the s
 """
 
 import dataclasses
-import pathlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..attitude import compose, conj, quat_from_rotvec, rotate
 from ..constants import ARCSEC, DEG
+from ..errors import InputError
 from .scenario_schema import POLYGON_TRACKER_MARGIN_S
 
 __all__ = ["PolygonPass"]
@@ -118,16 +118,20 @@ def _polygon_scan(world):
     )
 
 
-def _polygon_points(world, program):
-    from .ground_points import polygon_reference_points, read_reference_points_csv
+def _polygon_points(world, program, points):
+    from .ground_points import polygon_reference_points
 
-    sc = world.scenario
-    p = sc.polygon
+    p = world.scenario.polygon
     if p.points_csv:
-        path = pathlib.Path(p.points_csv)
-        if not path.is_absolute() and not sc.source.startswith("builtin:"):
-            path = pathlib.Path(sc.source).parent / path
-        return read_reference_points_csv(path)
+        if points is None:
+            raise InputError(
+                f"scenario [polygon] points_csv = {p.points_csv!r}: the surveyed points are read by the io"
+                " layer and passed as points= (boresight.io.ground_files.read_ground_points; "
+                "boresight.jobs.simulate.simulate_to_dir does both)"
+            )
+        return points
+    if points is not None:
+        raise InputError("points= given, but the scenario's [polygon] has no points_csv")
     return polygon_reference_points(
         program,
         world.rngs["pass_points"],
@@ -137,8 +141,12 @@ def _polygon_points(world, program):
     )
 
 
-def simulate_polygon_pass(world):
-    """The Earth-observation pass of ``scenario.polygon`` (module docstring), or None."""
+def simulate_polygon_pass(world, points=None):
+    """The Earth-observation pass of ``scenario.polygon`` (module docstring), or None.
+
+    ``points``: the :class:`~boresight.simulation.ground_points.ReferencePoints` of the scenario's
+    ``points_csv`` (read by the io layer); None when the points are drawn from the seed.
+    """
     from ..instruments.image_motion import residual_image_motion
     from .ground_points import register_ground_points, transit_time_guess
     from .programmed_motion import polygon_program
@@ -153,7 +161,7 @@ def simulate_polygon_pass(world):
     program = polygon_program(
         world.orbit, world.epoch, scan, geo.nominal(), knot_step_s=p.knot_step_s, margin_s=margin + 2.0
     )
-    points = _polygon_points(world, program)
+    points = _polygon_points(world, program, points)
     q_VB_cold = compose(geo.q_VS, world.q_SB)
     q_VB_warm = compose(quat_from_rotvec(np.asarray(p.warm_shift_arcsec) * ARCSEC), q_VB_cold)
     q_AB = world.cluster.true_q_AB()

@@ -294,7 +294,7 @@ def _statistics(world, samples, reg, keep):
     }
 
 
-def simulate(scenario, seed=None, *, progress: Callable | None = None):
+def simulate(scenario, seed=None, *, points=None, progress: Callable | None = None):
     """Simulate a scenario: telemetry with faults, the truth apart (no files written).
 
     Parameters
@@ -303,6 +303,10 @@ def simulate(scenario, seed=None, *, progress: Callable | None = None):
         A scenario, a TOML path or a built-in name (``"paper-acac"``).
     seed : int, optional
         Overrides ``[scenario] seed``.
+    points : ReferencePoints, optional
+        The surveyed points of ``[polygon] points_csv``, read by the io layer
+        (:func:`boresight.io.ground_files.read_ground_points`); required with ``points_csv``, refused
+        without it.
     progress : callable, optional
         ``progress(stage: str, k: int, n: int)`` is called before each stage (k of n = 6; the sixth,
         writing, is reported by :func:`boresight.jobs.simulate.simulate_to_dir`).
@@ -324,7 +328,7 @@ def simulate(scenario, seed=None, *, progress: Callable | None = None):
     samples = world.cluster.simulate(
         world.motion.q_BI, 0.0, sc.scan.duration_s, world.orbit, world.rngs["trackers"]
     )
-    poly = simulate_polygon_pass(world)
+    poly = simulate_polygon_pass(world, points)
     step(2)
     sky, band, info = _sky(world)
     seen, motion = sky, None

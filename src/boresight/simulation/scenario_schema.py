@@ -357,11 +357,12 @@ class PolygonSpec:
     (:func:`~boresight.simulation.programmed_motion.pass_under_track`), offset ``cross_track_m``,
     unless ``start_lat_deg``/``start_lon_deg``/``azimuth_deg`` give it explicitly (then
     ``t_mid_s − duration_s/2`` is the start time). Reference points come from ``points_csv``
-    (:func:`~boresight.simulation.ground_points.read_reference_points_csv`, relative to the scenario
-    file) or are drawn from the seed (``n_points`` over ±``half_width_m``). ``warm_shift_arcsec`` is
-    the true warm-minus-cold rotation of q_VA (V axes). The star trackers run over the programmed
-    interval widened by :data:`POLYGON_TRACKER_MARGIN_S` on each side, which must start after the
-    ACAC scan ends (``t_s`` counts from the one scenario epoch for both).
+    (a ``ground_points.csv``, docs/formats.md, relative to the scenario file, read by
+    :func:`boresight.jobs.simulate.scenario_points`) or are drawn from the seed (``n_points`` over
+    ±``half_width_m``). ``warm_shift_arcsec`` is the true warm-minus-cold rotation of q_VA (V axes).
+    The star trackers run over the programmed interval widened by :data:`POLYGON_TRACKER_MARGIN_S` on
+    each side, which must start after the ACAC scan ends (``t_s`` counts from the one scenario epoch
+    for both).
     """
 
     t_mid_s: float = _f(3800.0, lo=-1e7, hi=1e7)
