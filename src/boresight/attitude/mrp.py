@@ -35,6 +35,13 @@ def mrp_from_quat(q):
 
     Computed as ``sign(q0) v / (‖q‖ + |q0|)``, which is Eq. (3) for ``q/‖q‖`` made canonical,
     without forming either.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import mrp_from_quat, quat_from_rotvec
+    >>> np.round(mrp_from_quat(quat_from_rotvec([0.0, 0.0, np.pi / 2])), 6) + 0.0  # tan(θ/4) along the axis
+    array([0.      , 0.      , 0.414214])
     """
     q = as_float64(q, "q", (4,))
     check_finite(q, "q")
@@ -49,7 +56,15 @@ def mrp_from_quat(q):
 
 
 def quat_from_mrp(sigma):
-    """Canonical unit quaternion of MRPs ([SB] Eq. (3)); any finite ``sigma`` is accepted."""
+    """Canonical unit quaternion of MRPs ([SB] Eq. (3)); any finite ``sigma`` is accepted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_from_mrp
+    >>> np.round(quat_from_mrp([0.0, 0.0, np.tan(np.pi / 8)]), 6) + 0.0
+    array([0.707107, 0.      , 0.      , 0.707107])
+    """
     s = _mrp(sigma)
     s2 = np.einsum("...i,...i->...", s, s)[..., None]
     q = np.empty((*s.shape[:-1], 4))
@@ -62,7 +77,14 @@ def quat_from_mrp(sigma):
 
 
 def mrp_shadow(sigma):
-    """The shadow MRP set ``−σ/|σ|²`` of the same rotation; the identity (σ = 0) has none."""
+    """The shadow MRP set ``−σ/|σ|²`` of the same rotation; the identity (σ = 0) has none.
+
+    Examples
+    --------
+    >>> from boresight.attitude import mrp_shadow
+    >>> mrp_shadow([0.0, 0.0, 2.0]) + 0.0  # -sigma / |sigma|²
+    array([ 0. ,  0. , -0.5])
+    """
     s = _mrp(sigma)
     s2 = np.sum(s * s, axis=-1, keepdims=True)
     if np.any(s2 == 0.0):
@@ -75,10 +97,28 @@ def mrp_relative(q_BI, q_RI):
 
     ``q_BR = compose(q_BI, conj(q_RI))``; small when B stays near R, which is how smoothing keeps
     clear of the shadow-set switch and of the 360° singularity.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import mrp_relative, quat_from_rotvec
+    >>> q_RI = quat_from_rotvec([0.0, 0.0, 0.3])
+    >>> q_BI = quat_from_rotvec([0.0, 0.0, 0.3 + 1e-3])  # 1 mrad further about z
+    >>> np.round(4.0 * mrp_relative(q_BI, q_RI) / 1e-3, 6) + 0.0  # 4 σ ≈ the rotation vector [mrad]
+    array([0., 0., 1.])
     """
     return mrp_from_quat(compose(q_BI, conj(q_RI)))
 
 
 def quat_from_mrp_relative(sigma_BR, q_RI):
-    """Inverse of :func:`mrp_relative`: ``q_BI = compose(q(sigma_BR), q_RI)``, canonical."""
+    """Inverse of :func:`mrp_relative`: ``q_BI = compose(q(sigma_BR), q_RI)``, canonical.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import mrp_relative, quat_from_mrp_relative, quat_from_rotvec
+    >>> q_RI, q_BI = quat_from_rotvec([0.1, 0.2, 0.3]), quat_from_rotvec([-0.4, 0.0, 2.0])
+    >>> np.allclose(quat_from_mrp_relative(mrp_relative(q_BI, q_RI), q_RI), q_BI)
+    True
+    """
     return canonical(compose(quat_from_mrp(sigma_BR), q_RI))

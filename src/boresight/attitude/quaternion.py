@@ -59,7 +59,16 @@ def _quat(q, name="q"):
 
 
 def identity_quat(shape=()):
-    """Identity quaternions ``(1, 0, 0, 0)`` of batch shape ``shape``."""
+    """Identity quaternions ``(1, 0, 0, 0)`` of batch shape ``shape``.
+
+    Examples
+    --------
+    >>> from boresight.attitude import identity_quat
+    >>> identity_quat()
+    array([1., 0., 0., 0.])
+    >>> identity_quat(2).shape
+    (2, 4)
+    """
     shape = (shape,) if isinstance(shape, int) else tuple(shape)
     q = np.zeros((*shape, 4))
     q[..., 0] = 1.0
@@ -102,6 +111,14 @@ def quat_mul(p, q):
     stay in cache. The inputs are checked for NaN and infinity through the output: every output
     component contains every component of both factors, so a non-finite input always gives a
     non-finite output, and only then are the inputs searched for the record to name.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_mul
+    >>> i, j = np.array([0.0, 1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0, 0.0])
+    >>> quat_mul(i, j)  # Hamilton: i j = k
+    array([0., 0., 0., 1.])
     """
     p = as_float64(p, "p", (4,))
     q = as_float64(q, "q", (4,))
@@ -136,12 +153,30 @@ def quat_mul(p, q):
 
 
 def compose(q_CB, q_BI):
-    """Attitude of C relative to I from q_CB and q_BI, in reading order: ``C_CI = C_CB @ C_BI``."""
+    """Attitude of C relative to I from q_CB and q_BI, in reading order: ``C_CI = C_CB @ C_BI``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import compose, dcm_from_quat, quat_from_rotvec
+    >>> q_CB = quat_from_rotvec([0.0, 0.0, np.pi / 2])
+    >>> q_BI = quat_from_rotvec([np.pi / 2, 0.0, 0.0])
+    >>> q_CI = compose(q_CB, q_BI)  # read right to left: I -> B -> C
+    >>> np.allclose(dcm_from_quat(q_CI), dcm_from_quat(q_CB) @ dcm_from_quat(q_BI))
+    True
+    """
     return quat_mul(q_BI, q_CB)
 
 
 def conj(q):
-    """Conjugate ``(q0, −q1, −q2, −q3)``: the inverse rotation of a unit quaternion (q_BI → q_IB)."""
+    """Conjugate ``(q0, −q1, −q2, −q3)``: the inverse rotation of a unit quaternion (q_BI → q_IB).
+
+    Examples
+    --------
+    >>> from boresight.attitude import conj
+    >>> conj([0.5, 0.5, 0.5, 0.5])
+    array([ 0.5, -0.5, -0.5, -0.5])
+    """
     q = _quat(q)
     out = -q
     out[..., 0] = q[..., 0]
@@ -167,6 +202,13 @@ def normalize(q, *, t=None, name="q", return_count=False):
     InputError
         A NaN or infinite component (naming the record and its time), a zero norm, or a norm off
         by more than ``NORM_ERROR_TOL`` (a units or format bug, not noise).
+
+    Examples
+    --------
+    >>> from boresight.attitude import normalize
+    >>> q, n_repaired = normalize([1.0, 0.0, 0.0, 1e-4], return_count=True)
+    >>> print(f"{q[0]:.9f} {q[3]:.9f} {n_repaired}")
+    0.999999995 0.000100000 0
     """
     q = as_float64(q, name, (4,))
     check_finite(q, name, t=t)
@@ -187,7 +229,16 @@ def normalize(q, *, t=None, name="q", return_count=False):
 
 
 def canonical(q):
-    """The sign of each quaternion that has q0 > 0 (or, when q0 = 0, the first non-zero component > 0)."""
+    """The sign of each quaternion that has q0 > 0 (or, when q0 = 0, the first non-zero component > 0).
+
+    Examples
+    --------
+    >>> from boresight.attitude import canonical
+    >>> canonical([-0.5, 0.5, -0.5, 0.5])
+    array([ 0.5, -0.5,  0.5, -0.5])
+    >>> canonical([0.0, -1.0, 0.0, 0.0]) + 0.0  # 180°: the first non-zero component decides
+    array([0., 1., 0., 0.])
+    """
     q = _quat(q)
     lead = q[..., 0]
     if np.any(lead == 0.0):  # exactly 180°: the first non-zero vector component decides
@@ -202,6 +253,15 @@ def make_continuous(q, *, axis=0, return_count=False):
 
     The first sample keeps its sign. Returns the flipped series and, with ``return_count``, the
     number of sign changes that were undone (docs/reliability.md §4).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import make_continuous
+    >>> q = np.array([[1.0, 0.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    >>> q_c, n_flipped = make_continuous(q, return_count=True)
+    >>> q_c[:, 0], n_flipped
+    (array([1., 1., 1.]), 2)
     """
     q = _quat(q)
     if q.ndim < 2:
@@ -223,6 +283,16 @@ def dcm_from_quat(q):
 
     ``C = ((q0² − |v|²) I + 2 v vᵀ − 2 q0 [v×]) / ‖q‖²``; the division makes the result an exact
     rotation for quaternions that are not quite unit.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import dcm_from_quat, quat_from_rotvec
+    >>> q_BI = quat_from_rotvec([0.0, 0.0, np.pi / 2])  # B turned by +90° about z
+    >>> np.round(dcm_from_quat(q_BI), 12) + 0.0  # passive: v_B = C_BI @ v_I
+    array([[ 0.,  1.,  0.],
+           [-1.,  0.,  0.],
+           [ 0.,  0.,  1.]])
     """
     q = _quat(q)
     q0, q1, q2, q3 = np.moveaxis(q, -1, 0)
@@ -258,6 +328,14 @@ def quat_from_dcm(C, *, return_count=False):
     A matrix that departs from orthonormality by more than ``DCM_REPAIR_TOL`` is first projected onto
     SO(3) by SVD (counted; ``return_count`` returns the count); by more than ``DCM_ERROR_TOL``, or
     with a negative determinant, it is an error (docs/reliability.md §6).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_from_dcm
+    >>> C_BI = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    >>> np.round(quat_from_dcm(C_BI), 6) + 0.0
+    array([0.707107, 0.      , 0.      , 0.707107])
     """
     C = as_float64(C, "C", (3, 3))
     check_finite(C, "C", components=2)
@@ -333,6 +411,13 @@ def quat_from_rotvec(phi):
 
     The frame turns by ``|phi|`` about ``phi``: ``(cos(|phi|/2), sin(|phi|/2) phi/|phi|)``, with the
     series of sin(x/2)/x near zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_from_rotvec
+    >>> np.round(quat_from_rotvec([0.0, 0.0, np.pi / 2]), 6) + 0.0
+    array([0.707107, 0.      , 0.      , 0.707107])
     """
     phi = as_float64(phi, "phi", (3,))
     check_finite(phi, "phi")
@@ -349,6 +434,14 @@ def rotvec_from_quat(q):
 
     The angle is ``2 atan2(|v|, |q0|)`` (accurate at all angles); near zero the series of
     atan(x)/x is used.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import rotvec_from_quat
+    >>> s = np.sqrt(0.5)
+    >>> np.round(rotvec_from_quat([s, 0.0, 0.0, s]), 6) + 0.0  # 90° about z [rad]
+    array([0.      , 0.      , 1.570796])
     """
     q = canonical(_quat(q))
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -367,18 +460,45 @@ def rotvec_from_quat(q):
 
 
 def quat_angle(q):
-    """Rotation angle [rad] in [0, π] of each quaternion (2 atan2(|v|, |q0|), exact near 0 and π)."""
+    """Rotation angle [rad] in [0, π] of each quaternion (2 atan2(|v|, |q0|), exact near 0 and π).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_angle, quat_from_rotvec
+    >>> print(f"{np.degrees(quat_angle(quat_from_rotvec([0.0, 0.3, 0.4]))):.6f}")
+    28.647890
+    """
     q = _quat(q)
     return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
 
 
 def relative_angle(q_a, q_b):
-    """Angle [rad] of the rotation between two attitudes of the same frame pair (sign-blind)."""
+    """Angle [rad] of the rotation between two attitudes of the same frame pair (sign-blind).
+
+    Examples
+    --------
+    >>> from boresight.attitude import quat_from_rotvec, relative_angle
+    >>> from boresight.constants import ARCSEC
+    >>> q_a = quat_from_rotvec([0.0, 0.0, 1.0])
+    >>> q_b = quat_from_rotvec([0.0, 0.0, 1.0 + 5.0 * ARCSEC])
+    >>> print(f"{relative_angle(q_a, q_b) / ARCSEC:.6f}")
+    5.000000
+    """
     return quat_angle(compose(q_a, conj(q_b)))
 
 
 def rotate(q_BI, v_I):
-    """Components in B of vectors given in I: ``v_B = C_BI @ v_I``, broadcast over leading axes."""
+    """Components in B of vectors given in I: ``v_B = C_BI @ v_I``, broadcast over leading axes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import quat_from_rotvec, rotate
+    >>> q_BI = quat_from_rotvec([0.0, 0.0, np.pi / 2])
+    >>> np.round(rotate(q_BI, [1.0, 0.0, 0.0]), 12) + 0.0  # x_I seen in B
+    array([ 0., -1.,  0.])
+    """
     q = _quat(q_BI, "q_BI")
     v = as_float64(v_I, "v_I", (3,))
     q0 = q[..., :1]

@@ -101,7 +101,18 @@ class WahbaResult:
 
     @property
     def sigma_axes(self):
-        """1σ angular errors [rad] along the principal axes of ``cov``, ascending, shape (..., 3)."""
+        """1σ angular errors [rad] along the principal axes of ``cov``, ascending, shape (..., 3).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from boresight.attitude import quest
+        >>> from boresight.constants import ARCSEC
+        >>> u_I = np.eye(3)
+        >>> res = quest(u_I, u_I, sigma=np.full(3, 1.0 * ARCSEC))
+        >>> np.round(res.sigma_axes / ARCSEC, 6)  # 1σ [arcsec] along the principal axes
+        array([0.707107, 0.707107, 0.707107])
+        """
         return np.sqrt(np.clip(np.linalg.eigvalsh(np.where(np.isfinite(self.cov), self.cov, 0.0)), 0, None))
 
 
@@ -415,6 +426,17 @@ def quest(
     (near-collinear vectors make the rotation about their direction undetermined); invalid
     windows have q, loss and cov NaN, and are not solved. The loss is computed from the residuals
     with the final q, not as Σw − λmax (which cancels catastrophically for small residuals).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import dcm_from_quat, quat_from_rotvec, quest
+    >>> q_VI = quat_from_rotvec([0.1, -0.2, 0.3])
+    >>> u_I = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.6, 0.8, 0.0]])
+    >>> u_V = u_I @ dcm_from_quat(q_VI).T  # u_V = C_VI u_I
+    >>> res = quest(u_V, u_I)
+    >>> np.allclose(res.q, q_VI), bool(res.valid)
+    (True, True)
     """
     if int(max_iter) < 0:
         raise InputError(f"max_iter must be ≥ 0, got {max_iter}")
@@ -427,6 +449,15 @@ def q_method(u_V, u_I, weights=None, sigma=None, *, mask=None, condition_warn=DE
     Davenport's q-method [MM2000], [SB] Eq. (2): a cross-check for :func:`quest` with the same
     contract — parameters (less ``max_iter``), result, errors, warnings, covariance model and
     validity rules are those documented there.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import dcm_from_quat, q_method, quat_from_rotvec
+    >>> q_VI = quat_from_rotvec([0.1, -0.2, 0.3])
+    >>> u_I = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.6, 0.0, 0.8]])
+    >>> np.allclose(q_method(u_I @ dcm_from_quat(q_VI).T, u_I).q, q_VI)
+    True
     """
     return _solve("q-method", u_V, u_I, weights, sigma, mask, 0, condition_warn)
 
@@ -437,6 +468,15 @@ def svd_wahba(u_V, u_I, weights=None, sigma=None, *, mask=None, condition_warn=D
     A cross-check for :func:`quest` [MM2000] with the same contract (parameters less ``max_iter``,
     result, errors, warnings, covariance and validity as documented there); the DCM is turned into
     a quaternion by :func:`~boresight.attitude.quaternion.quat_from_dcm`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import dcm_from_quat, quat_from_rotvec, svd_wahba
+    >>> q_VI = quat_from_rotvec([0.1, -0.2, 0.3])
+    >>> u_I = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.6, 0.0, 0.8]])
+    >>> np.allclose(svd_wahba(u_I @ dcm_from_quat(q_VI).T, u_I).q, q_VI)
+    True
     """
     return _solve("svd", u_V, u_I, weights, sigma, mask, 0, condition_warn)
 
@@ -480,6 +520,16 @@ def quest_ragged(
     WahbaResult
         Batch shape ``(K,)``. Windows with fewer than 2 usable vectors are ``valid=False``.
         ``n_dropped`` counts zero-weight entries once per window that contains them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.attitude import dcm_from_quat, quat_from_rotvec, quest_ragged
+    >>> q_VI = quat_from_rotvec([0.1, -0.2, 0.3])
+    >>> u_I = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.6, 0.0, 0.8], [0.0, 0.6, 0.8], [0.0, 0.0, 1.0]])
+    >>> res = quest_ragged(u_I @ dcm_from_quat(q_VI).T, u_I, starts=[0, 1], stops=[3, 5])
+    >>> res.q.shape, bool(np.allclose(res.q, q_VI))
+    ((2, 4), True)
     """
     u_V = as_float64(u_V, "u_V", (3,))
     u_I = as_float64(u_I, "u_I", (3,))

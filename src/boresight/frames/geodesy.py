@@ -77,6 +77,15 @@ def itrs_from_geodetic(lat, lon, height=0.0):
     -------
     ndarray, shape (..., 3)
         ``r_E`` [m], broadcast over the three inputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import itrs_from_geodetic
+    >>> np.round(itrs_from_geodetic(0.0, 0.0, 0.0), 3) + 0.0  # the equatorial radius on x [m]
+    array([6378137.,       0.,       0.])
+    >>> print(f"{itrs_from_geodetic(np.pi / 2, 0.0)[2]:.3f}")  # the polar radius [m]
+    6356752.314
     """
     lat, lon = _lat_lon(lat, lon)
     h = as_float64(height, "height")
@@ -103,6 +112,14 @@ def geodetic_from_itrs(r_E):
     -------
     Geodetic
         ``(lat, lon, height)``, each shape (...), in rad, rad and m.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import geodetic_from_itrs, itrs_from_geodetic
+    >>> g = geodetic_from_itrs(itrs_from_geodetic(np.radians(45.0), np.radians(10.0), 500.0))
+    >>> print(f"{np.degrees(g.lat):.9f} {np.degrees(g.lon):.9f} {g.height:.6f}")
+    45.000000000 10.000000000 500.000000
     """
     r = as_float64(r_E, "r_E", trailing=(3,))
     check_finite(r, "r_E")
@@ -148,6 +165,16 @@ def up_east_north_E(lat, lon):
     up, east, north : ndarray, shape (..., 3)
         Ellipsoid normal, local east and local north (towards the pole along the meridian).
         At the poles east and north follow the given longitude (a valid right-handed frame).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import up_east_north_E
+    >>> up, east, north = up_east_north_E(0.0, np.pi / 2)
+    >>> np.round(np.stack([up, east, north]), 12) + 0.0
+    array([[ 0.,  1.,  0.],
+           [-1.,  0.,  0.],
+           [ 0.,  0.,  1.]])
     """
     lat, lon = _lat_lon(lat, lon)
     lat, lon = np.broadcast_arrays(lat, lon)
@@ -173,6 +200,15 @@ def C_HE(lat, lon):
     ndarray, shape (..., 3, 3)
         Rows: ``x_H`` = up, ``y_H`` = east, ``z_H`` = north, in E components. Orthonormal, det +1.
         Equivalently ``C_HE = R2(−B) R3(L)`` (passive elementary rotations).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import C_HE
+    >>> np.round(C_HE(0.0, 0.0), 12) + 0.0  # at (0°, 0°): H = (up, east, north) = E axes (x, y, z)
+    array([[1., 0., 0.],
+           [0., 1., 0.],
+           [0., 0., 1.]])
     """
     up, east, north = up_east_north_E(lat, lon)
     return np.stack([up, east, north], axis=-2)

@@ -119,6 +119,15 @@ class Epoch:
         The two parts [day]; by convention ``jd1`` holds the integer-and-a-half part.
     scale : str
         One of ``SCALES``.
+
+    Examples
+    --------
+    >>> from boresight.frames import Epoch
+    >>> e = Epoch.from_iso("2026-03-20T12:00:00", "UTC")
+    >>> e.iso(3), e.scale
+    ('2026-03-20T12:00:00.000Z', 'UTC')
+    >>> e.to("TT").iso(3)
+    '2026-03-20T12:01:09.184'
     """
 
     jd1: float
@@ -150,6 +159,12 @@ class Epoch:
         ------
         InputError
             Malformed text, out-of-range fields, a misplaced leap second or an unknown scale.
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> Epoch.from_iso("2026-03-20T00:00:00.25", "TAI").iso(3)
+        '2026-03-20T00:00:00.250'
         """
         scale = _check_scale(scale)
         m = _ISO.match(str(text))
@@ -181,6 +196,12 @@ class Epoch:
         precision : int
             Decimal places of the seconds, 0-9 (rounded, with carries into minutes, hours and
             days handled by ERFA; a UTC leap second prints as ``23:59:60``).
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> Epoch.from_iso("2026-03-20T00:00:00").iso(0)
+        '2026-03-20T00:00:00Z'
         """
         if not isinstance(precision, int | np.integer) or not 0 <= precision <= 9:
             raise InputError(f"Epoch.iso: precision must be an integer 0-9, got {precision!r}")
@@ -197,7 +218,14 @@ class Epoch:
         return f"Epoch({self.iso(9)!r}, scale={self.scale!r})"
 
     def to(self, scale, *, dut1_s=0.0):
-        """The same instant in another scale (``dut1_s`` = UT1 − UTC [s], needed for UT1)."""
+        """The same instant in another scale (``dut1_s`` = UT1 − UTC [s], needed for UT1).
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> Epoch.from_iso("2026-03-20T00:00:00", "UTC").to("TAI").iso(3)  # TAI − UTC = 37 s
+        '2026-03-20T00:00:37.000'
+        """
         scale = _check_scale(scale)
         jd1, jd2 = _convert(self.jd1, self.jd2, self.scale, scale, float(dut1_s))
         return Epoch(float(jd1), float(jd2), scale)
@@ -220,6 +248,13 @@ class Epoch:
             Two-part Julian dates [day]. The offsets are added in TT; ``jd1`` stays the epoch's large
             part, so the resolution is that of ``jd2`` (~1e-11 day ≈ 1 µs near 0.5 day).
             UTC dates are ERFA quasi-JDs (a leap-second day is 86401 s long).
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> jd1, jd2 = Epoch.from_iso("2026-03-20T00:00:00", "TT").jd(43200.0)
+        >>> print(f"{jd1 + jd2:.6f}")
+        2461120.000000
         """
         scale = self.scale if scale is None else _check_scale(scale)
         t = np.asarray(t_s, dtype=np.float64)
@@ -236,6 +271,14 @@ class Epoch:
         """Elapsed SI seconds from this epoch to ``other`` (any scale, compared in TT).
 
         ``dut1_s`` (UT1 − UTC [s]) is used only where one of the two epochs is in UT1.
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> a = Epoch.from_iso("2016-12-31T23:59:59", "UTC")
+        >>> b = Epoch.from_iso("2017-01-01T00:00:00", "UTC")
+        >>> print(f"{a.seconds_until(b):.6f}")  # across the leap second
+        2.000000
         """
         if not isinstance(other, Epoch):
             raise InputError(f"seconds_until expects an Epoch, got {type(other).__name__}")
@@ -279,7 +322,16 @@ def _next_date(y, mo, d):
 
 
 def elapsed_times(epoch, t_s):
-    """Check that ``epoch`` is an :class:`Epoch` and return ``t_s`` [s] as finite float64 times."""
+    """Check that ``epoch`` is an :class:`Epoch` and return ``t_s`` [s] as finite float64 times.
+
+    Examples
+    --------
+    >>> from boresight.frames import Epoch
+    >>> from boresight.frames.time import elapsed_times
+    >>> epoch = Epoch.from_iso("2026-03-20T00:00:00")
+    >>> elapsed_times(epoch, [0.0, 0.5, 1.0])
+    array([0. , 0.5, 1. ])
+    """
     if not isinstance(epoch, Epoch):
         raise InputError(f"expected epoch to be a boresight Epoch, got {type(epoch).__name__}")
     t = as_float64(t_s, "t_s")

@@ -79,7 +79,16 @@ class ObserverState:
     sun_dist_au: np.ndarray
 
     def take(self, index):
-        """The states at ``index`` (integers into the leading axis): one per star from one per time."""
+        """The states at ``index`` (integers into the leading axis): one per star from one per time.
+
+        Examples
+        --------
+        >>> from boresight.frames import Epoch
+        >>> from boresight.sky import observer_state
+        >>> state = observer_state(Epoch.from_iso("2026-03-20T00:00:00"), [0.0, 60.0, 120.0])
+        >>> state.take([0, 2]).v_over_c.shape
+        (2, 3)
+        """
         return ObserverState(
             pos_bary_au=self.pos_bary_au[index],
             v_over_c=self.v_over_c[index],
@@ -138,6 +147,15 @@ def observer_state(epoch, t_s=0.0, pos_I_m=None, vel_I_m_s=None):
     -------
     ObserverState
         Broadcast over ``t_s`` and the spacecraft state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import Epoch
+    >>> from boresight.sky import observer_state
+    >>> state = observer_state(Epoch.from_iso("2026-03-20T00:00:00"))
+    >>> print(f"{np.linalg.norm(state.pos_bary_au):.4f} au, v/c = {np.linalg.norm(state.v_over_c):.3e}")
+    0.9982 au, v/c = 9.981e-05
     """
     t = np.asarray(t_s, dtype=np.float64)
     if not np.all(np.isfinite(t)):
@@ -187,6 +205,15 @@ def aberrate(u_I, v_over_c, sun_dist_au=1.0):
     -------
     ndarray, shape (..., 3)
         Apparent (proper) unit vectors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.constants import ARCSEC
+    >>> from boresight.sky import aberrate
+    >>> u = aberrate([1.0, 0.0, 0.0], [0.0, 1e-4, 0.0])  # light from x, observer moving along y
+    >>> print(f"{np.arcsin(u[1]) / ARCSEC:.4f} arcsec toward the motion")
+    20.6265 arcsec toward the motion
     """
     import erfa
 
@@ -214,6 +241,16 @@ def apparent_from_natural(u_I, state, parallax_mas=None, *, deflection=True):
     -------
     ndarray, shape (N, 3)
         Apparent unit vectors in GCRS axes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import Epoch
+    >>> from boresight.sky import apparent_from_natural, observer_state
+    >>> state = observer_state(Epoch.from_iso("2026-03-20T00:00:00"))
+    >>> u = apparent_from_natural(np.array([[0.0, 0.0, 1.0]]), state)
+    >>> print(f"{np.degrees(np.arccos(u[0, 2])) * 3600:.3f} arcsec from the natural direction")
+    18.891 arcsec from the natural direction
     """
     import erfa
 
@@ -252,6 +289,19 @@ def apparent_directions(
     -------
     ApparentResult
         Apparent GCRS unit vectors ``(N, 3)`` plus the proper-motion flags and count.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import Epoch
+    >>> from boresight.sky import Catalog, apparent_directions
+    >>> cat = Catalog(u_I=np.array([[0.0, 0.0, 1.0]]), mag=np.array([5.0]), pm_ra_cosdec_mas_yr=np.zeros(1),
+    ...            pm_dec_mas_yr=np.zeros(1), parallax_mas=np.zeros(1), ids=np.array([1]), epoch_jyear=2016.0)
+    >>> res = apparent_directions(cat, Epoch.from_iso("2026-03-20T00:00:00"))
+    >>> res.u_I.shape
+    (1, 3)
+    >>> print(f"{np.degrees(np.arccos(res.u_I[0, 2])) * 3600:.3f} arcsec from the catalog direction")
+    18.891 arcsec from the catalog direction
     """
     if np.ndim(t_s) != 0:
         raise InputError(
@@ -297,6 +347,18 @@ def apparent_directions_per_star(
     -------
     ApparentResult
         Apparent GCRS unit vectors ``(N, 3)``, flags and count.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.frames import Epoch
+    >>> from boresight.sky import Catalog, apparent_directions_per_star
+    >>> cat = Catalog(u_I=np.array([[0.0, 0.0, 1.0]]), mag=np.array([5.0]), pm_ra_cosdec_mas_yr=np.zeros(1),
+    ...            pm_dec_mas_yr=np.zeros(1), parallax_mas=np.zeros(1), ids=np.array([1]), epoch_jyear=2016.0)
+    >>> epoch = Epoch.from_iso("2026-03-20T00:00:00")
+    >>> res = apparent_directions_per_star(cat, [0, 0], epoch, [0.0, 3600.0])  # one star seen twice
+    >>> print(f"{np.degrees(np.arccos(res.u_I[0] @ res.u_I[1])) * 3600:.4f} arcsec in an hour")
+    0.0151 arcsec in an hour
     """
     idx = np.asarray(indices, dtype=np.intp)
     if idx.ndim != 1:
@@ -345,7 +407,23 @@ class ObserverTimes:
         self.state = _observer_state_tdb(self.jd1, self.jd2, pos_I_m, vel_I_m_s)
 
     def apparent(self, catalog, indices, time_index, *, deflection=True):
-        """Apparent directions of catalog rows ``indices`` (N,), row k seen at time ``time_index[k]``."""
+        """Apparent directions of catalog rows ``indices`` (N,), row k seen at time ``time_index[k]``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from boresight.frames import Epoch
+        >>> from boresight.sky import Catalog, apparent_directions_per_star
+        >>> from boresight.sky.aberration import ObserverTimes
+        >>> cat = Catalog(u_I=np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]), mag=np.array([5.0, 6.0]),
+        ...            pm_ra_cosdec_mas_yr=np.zeros(2), pm_dec_mas_yr=np.zeros(2), parallax_mas=np.zeros(2),
+        ...            ids=np.array([1, 2]), epoch_jyear=2016.0)
+        >>> epoch = Epoch.from_iso("2026-03-20T00:00:00")
+        >>> u = ObserverTimes(epoch, [0.0, 60.0]).apparent(cat, np.array([0, 1, 1]), np.array([0, 0, 1])).u_I
+        >>> ref = apparent_directions_per_star(cat, [0, 1, 1], epoch, [0.0, 0.0, 60.0]).u_I
+        >>> bool(np.array_equal(u, ref))
+        True
+        """
         ti = time_index
         pm = propagate_to(catalog, indices, lambda k: (self.jd1[ti[k]], self.jd2[ti[k]]))
         u = apparent_from_natural(pm.u_I, self.state.take(ti), pm.parallax_mas, deflection=deflection)

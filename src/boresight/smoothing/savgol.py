@@ -58,6 +58,15 @@ def check_savgol_args(n, window, order, deriv=0, what="the series"):
     Raises
     ------
     InputError
+
+    Examples
+    --------
+    >>> from boresight.smoothing import check_savgol_args
+    >>> check_savgol_args(100, 7, 2)  # None: the arguments are usable
+    >>> check_savgol_args(5, 7, 2)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    boresight.errors.InputError: Savitzky-Golay window = 7 samples exceeds the length of the series, ...
     """
     for name, v in (("window", window), ("order", order), ("deriv", deriv)):
         if not _is_int(v):
@@ -123,6 +132,16 @@ def savgol_uniform(y, window, order, *, deriv=0, delta=1.0):
     scipy fits in index units (abscissae up to ``window // 2``), so at high orders (m ≳ 6) its
     polynomial exactness degrades (≈1e-8 relative for m = 6, n* = 25); :func:`savgol_time`
     scales to ``[-1, 1]`` and stays exact there.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.smoothing import savgol_uniform
+    >>> y = np.arange(10.0) ** 2
+    >>> savgol_uniform(y, 5, 2)[:4].round(6)  # a quadratic is reproduced
+    array([0., 1., 4., 9.])
+    >>> savgol_uniform(y, 5, 2, deriv=1, delta=0.5)[:3].round(6) + 0.0  # dy/dt, samples 0.5 s apart
+    array([0., 4., 8.])
     """
     y = _series(y)
     check_savgol_args(y.shape[0], window, order, deriv)
@@ -285,6 +304,14 @@ def savgol_time(t, y, window, order, *, deriv=0, max_gap=None):
     at the sample times follow from the same recurrence. No normal equations are formed and
     there is no Python loop over samples. On uniform times the result equals
     :func:`savgol_uniform` (the same least-squares problem) to rounding.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.smoothing import savgol_time
+    >>> t = np.array([0.0, 1.0, 2.5, 3.0, 4.0, 6.0, 7.0])
+    >>> savgol_time(t, 3.0 * t + 1.0, 5, 1).round(6)  # a line on uneven times is reproduced
+    array([ 1. ,  4. ,  8.5, 10. , 13. , 19. , 22. ])
     """
     t = check_times(t)
     y = _series(y, n=t.size, t=t)

@@ -52,6 +52,18 @@ class VectorSpline:
     Values, first and second derivatives come from ``CubicSpline.__call__(t, nu)``; queries are
     routed to segments with ``searchsorted`` and evaluated per segment (no loop over samples).
     An instance is immutable.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from boresight.smoothing import VectorSpline
+    >>> t = np.array([0.0, 1.0, 2.0, 3.0, 10.0, 11.0, 12.0, 13.0])
+    >>> sp = VectorSpline(t, np.stack([t, t**2], axis=-1), max_gap=2.0)
+    >>> sp.segments  # split at the 7 s gap
+    ((0.0, 3.0), (10.0, 13.0))
+    >>> sp(np.array([1.5, 11.5])).round(6)
+    array([[  1.5 ,   2.25],
+           [ 11.5 , 132.25]])
     """
 
     __slots__ = ("_ends", "_extrapolate_s", "_splines", "_starts", "_vector")
@@ -144,7 +156,16 @@ class VectorSpline:
         return out.reshape(*tq.shape, *out.shape[1:])
 
     def derivative(self, t, nu=1):
-        """Shorthand for ``self(t, nu)``: the ``nu``-th time derivative [[y]/s^nu]."""
+        """Shorthand for ``self(t, nu)``: the ``nu``-th time derivative [[y]/s^nu].
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from boresight.smoothing import VectorSpline
+        >>> t = np.linspace(0.0, 4.0, 9)
+        >>> VectorSpline(t, t**2).derivative(np.array([1.0, 2.0])).round(6)
+        array([2., 4.])
+        """
         return self(t, nu)
 
     def __repr__(self):
