@@ -34,9 +34,18 @@ from ..errors import ConvergenceWarning, InputError
 from .cluster_attitude import fusion_gauss_newton, fusion_inputs, head_weights
 from .head_samples import resample_heads
 
-__all__ = ["MountEstimate", "estimate_mounts", "estimate_mounts_gridded", "head_groups"]
+__all__ = [
+    "ConsistentFusion",
+    "MountEstimate",
+    "estimate_mounts",
+    "estimate_mounts_gridded",
+    "head_groups",
+    "mounts_without_inconsistent_samples",
+]
 
 _MOUNT_TOL = 1e-12  # rad: mount step that ends the outer iterations (statistical σ is ≥ 1e-8 rad)
+MAX_REJECTION_ROUNDS = 3
+"""Cap on the mount-solve and fusion rounds of :func:`mounts_without_inconsistent_samples`."""
 
 
 @dataclass(frozen=True)
@@ -238,3 +247,92 @@ def estimate_mounts(
     """
     q, v, _ = resample_heads(t_heads, q_TI_heads, valid_heads, t, max_gap=max_gap, max_rate=max_rate)
     return estimate_mounts_gridded(q, v, q_TB_nominal, sigma_cross, sigma_roll)
+
+
+@dataclass(frozen=True, eq=False)
+class ConsistentFusion:
+    """Mounts and fusion with the inconsistent samples left out (:func:`mounts_without_inconsistent_samples`).
+
+    Attributes
+    ----------
+    mounts : MountEstimate
+        The mounts of the last round.
+    fused : ClusterAttitude
+        The fusion with those mounts, of the last round.
+    valid : ndarray of bool, shape (H, N)
+        The input validity less every inconsistent sample found.
+    inconsistent : ndarray of bool, shape (N,)
+        The samples left out (all rounds).
+    n_rounds : int
+        Rounds taken.
+    converged : bool
+        True when the last round found no new inconsistent sample.
+    """
+
+    mounts: MountEstimate
+    fused: object
+    valid: np.ndarray
+    inconsistent: np.ndarray
+    n_rounds: int
+    converged: bool
+
+
+def mounts_without_inconsistent_samples(
+    q_TI, valid, q_TB_nominal, sigma_cross, sigma_roll, *, false_alarm, max_rounds=MAX_REJECTION_ROUNDS
+):
+    """Solve the mounts and fuse; leave out the samples whose heads disagree, solve again until none is new.
+
+    A fused sample whose heads disagree beyond χ²(3(n − 1)) at ``false_alarm``
+    (:func:`~.cluster_model.inconsistent_samples`: an outlier the reader's spike test missed, e.g.
+    next to a validity edge) is left out of the mount solve and the fusion, and the mounts are solved
+    again without it (docs/reliability.md §13). The rounds stop when a round finds no new
+    inconsistent sample (converged), or after ``max_rounds``.
+
+    Parameters
+    ----------
+    q_TI, valid, q_TB_nominal, sigma_cross, sigma_roll
+        As for :func:`estimate_mounts_gridded`.
+    false_alarm : float
+        False-alarm probability of the head-consistency test.
+    max_rounds : int
+        Cap on the rounds (docs/reliability.md §21).
+
+    Returns
+    -------
+    ConsistentFusion
+
+    Warns
+    -----
+    ConvergenceWarning
+        If round ``max_rounds`` still finds new inconsistent samples: they are left out of ``valid``
+        (and counted in ``inconsistent``), but the returned mounts and fusion were solved with them.
+    """
+    from .cluster_attitude import fuse_heads
+    from .cluster_model import inconsistent_samples
+
+    if int(max_rounds) < 1:
+        raise InputError(f"max_rounds must be ≥ 1, got {max_rounds}")
+    vs = np.asarray(valid, dtype=bool)
+    bad = np.zeros(vs.shape[-1], dtype=bool)
+    converged, n_rounds, n_new = False, 0, 0
+    for n_rounds in range(1, int(max_rounds) + 1):  # noqa: B007
+        mounts = estimate_mounts_gridded(q_TI, vs, q_TB_nominal, sigma_cross, sigma_roll)
+        fused = fuse_heads(q_TI, vs, mounts.q_TA, sigma_cross, sigma_roll)
+        new = inconsistent_samples(fused, false_alarm)
+        n_new = int(new.sum())
+        if not n_new:
+            converged = True
+            break
+        bad |= new
+        vs = vs & ~bad[None]
+    if not converged:
+        warnings.warn(
+            f"head-consistency rejection: round {n_rounds} of {n_rounds} still found {n_new} inconsistent"
+            " sample(s); they are left out, but the mounts and the fusion were solved with them"
+            " (check the heads' mounts, noise σ and invalid flags)",
+            ConvergenceWarning,
+            stacklevel=2,
+        )
+    return ConsistentFusion(
+        mounts=mounts, fused=fused, valid=vs, inconsistent=bad, n_rounds=n_rounds, converged=converged
+    )
