@@ -44,12 +44,14 @@ from .errors import ParseError
 
 __all__ = [
     "HEADER_MAX_LINES",
+    "INT",
     "MAX_EPHEMERIS_BYTES",
     "MAX_FILE_BYTES",
     "MAX_LINE",
     "MAX_POS_M",
     "MAX_T_S",
     "MAX_VEL_M_S",
+    "NUM",
     "TIME_SCALES",
     "FileLines",
     "Header",
@@ -82,7 +84,9 @@ MAX_VEL_M_S = 1e6
 MAX_T_S = 1e11
 
 NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+"""A plain decimal literal (the one number grammar of the readers)."""
 INT = r"\d{1,9}"
+"""A non-negative integer of at most 9 digits."""
 _NUM_RX = re.compile(NUM)
 _INT_RX = re.compile(INT)
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)

@@ -29,7 +29,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .._atomic import write_text_atomic
-from .._lexing import check_columns, parse_header, parse_records, read_text_lines
+from .._lexing import NUM, check_columns, parse_header, parse_records, read_text_lines
 from ..constants import ARCSEC, DEG
 from ..errors import InputError, ParseError
 from ..frames.time import Epoch
@@ -91,7 +91,7 @@ _TRANSIT_REQUIRED = (
     "line_period_s",
     "records",
 )
-_NUM = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+_NUM = re.compile(NUM)
 
 
 def _r(x):
