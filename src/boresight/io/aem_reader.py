@@ -32,7 +32,7 @@ import warnings
 
 import numpy as np
 
-from .._lexing import MAX_FILE_BYTES, parse_number, read_lines
+from .._lexing import parse_number, read_lines
 from ..errors import DataRepairWarning, InputError, ParseError
 from ._kvn import KVN_LINE, NORM_KEEP, NORM_MAX, STRUCT, STRUCT_LINE, TEXT, store_keyword
 from .aem_message import (
@@ -155,12 +155,6 @@ def read_aem(path):
         Anything malformed or inconsistent, naming the file, line, keyword and text.
     """
     path = pathlib.Path(path)
-    try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
-    if size > MAX_FILE_BYTES:
-        raise ParseError(f"file is larger than {MAX_FILE_BYTES} bytes", path=path)
     lines = read_lines(path, end_markers=("DATA_STOP",))
     rd = _Reader(path, _lex(path, lines), len(lines))
     if not rd.items:
