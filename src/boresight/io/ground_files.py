@@ -3,10 +3,10 @@
 Formats in ``docs/formats.md`` (the header style of the telemetry files, :mod:`boresight.io.telemetry`):
 
 * ``ground_points.csv`` (format ``boresight-ground-points-csv`` 1): the surveyed polygon reference
-  points, ``id,height_m,lat_deg,lon_deg`` (WGS84, the columns of
-  :func:`boresight.simulation.ground_points.read_reference_points_csv`, which reads these files too),
-  header keys ``format``, ``format_version``, ``datum``, ``position_sigma_m`` (1σ per axis of the
-  survey), ``records``.
+  points, ``id,height_m,lat_deg,lon_deg`` (WGS84; also the format of a scenario's
+  ``[polygon] points_csv``, read here for :func:`boresight.jobs.simulate.simulate_to_dir`), header
+  keys ``format``, ``format_version``, ``datum``, ``position_sigma_m`` (1σ per axis of the survey),
+  ``records``.
 * ``ground_transits.csv`` (format ``boresight-ground-transits-csv`` 1): the TDI registrations of the
   points, ``t_s,chip,column_px,drift_px,point_id``, header keys ``format``, ``format_version``,
   ``time_scale``, ``epoch``, ``frames``, ``centroid_sigma_arcsec``, ``drift_sigma_px``,
@@ -16,7 +16,7 @@ Formats in ``docs/formats.md`` (the header style of the telemetry files, :mod:`b
 The writers use ``repr`` for every number (byte-identical reruns) and write atomically. The readers
 (:func:`read_ground_points`, :func:`read_ground_transits`) refuse any defect with one
 :class:`~boresight.errors.ParseError` naming file, line, field and text (text rules:
-:mod:`boresight.io._lexing`; header, record and ordering rules shared with the telemetry readers:
+:mod:`boresight._lexing`; header, record and ordering rules shared with the telemetry readers:
 :mod:`boresight.io._telemetry_common`). Point ids are non-negative integers of at most 9 digits,
 unique in the points file; a transit's ``point_id`` must be one of them and appears at most once.
 """
@@ -29,11 +29,10 @@ from types import MappingProxyType
 import numpy as np
 
 from .._atomic import write_text_atomic
+from .._lexing import NUM, check_columns, parse_header, parse_records, read_text_lines
 from ..constants import ARCSEC, DEG
 from ..errors import InputError, ParseError
-from ..frames._parsing import check_columns
 from ..frames.time import Epoch
-from ._lexing import parse_header, parse_records, read_text_lines
 from ._telemetry_common import (
     StreamAccounting,
     check_records,
@@ -92,7 +91,7 @@ _TRANSIT_REQUIRED = (
     "line_period_s",
     "records",
 )
-_NUM = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+_NUM = re.compile(NUM)
 
 
 def _r(x):
