@@ -46,7 +46,6 @@ SLOW = """
 tracker_slow_error = "{kind}"
 tracker_slow_sigma_arcsec = {sigma}
 tracker_slow_tau_s = 300.0
-tracker_slow_period_s = 600.0
 """
 
 

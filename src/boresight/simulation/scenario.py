@@ -16,7 +16,10 @@ Rules
 * Every key with a physical dimension carries its unit: ``duration_s``, ``rate_deg_s``,
   ``focal_length_m``, ``sigma_cross_arcsec``. A key written without its unit (``duration = 1000``)
   is refused with "did you mean duration_s?".
-* Unknown keys are refused, naming the closest known key; wrong types, wrong lengths and
+* Unknown keys are refused, naming the closest known key, and so is a known key that the simulator
+  would not use with the other keys as written (``tracker_slow_tau_s`` without a Gauss-Markov slow
+  error, pointing keys beside ``q_BI0``: :data:`~.scenario_checks.CONDITIONAL_KEYS`), naming the
+  closest key that is used; wrong types, wrong lengths and
   out-of-range values are refused with the allowed range. Every error is a
   :class:`~boresight.errors.ParseError` naming the file, the line where it can be found, the key path
   (``scan.duration_s``) and the fix.
@@ -31,7 +34,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 
 from ..errors import ParseError
-from .scenario_checks import CheckContext, build_table, cross_checks
+from .scenario_checks import CheckContext, build_table, cross_checks, unused_key_checks
 from .scenario_schema import (
     CatalogSpec,
     CoverSpec,
@@ -112,6 +115,7 @@ def parse_scenario(text, *, source="<string>"):
         raise ParseError(f"not valid TOML: {exc}", path=source, line=line, text=shown) from None
     sc = build_table(ctx, Scenario, data, "")
     cross_checks(ctx, sc)
+    unused_key_checks(ctx, sc, data)
     return dataclasses.replace(sc, text=text, source=str(source))
 
 

@@ -2,8 +2,12 @@
 
 :func:`build_table` converts one TOML table into its dataclass of :mod:`~boresight.simulation.scenario_schema`
 following each field's metadata (kind, range, choices), refusing unknown keys and keys without their
-unit (:func:`_unknown_key_message`); :func:`cross_checks` applies the constraints between keys. Every
-error is a :class:`~boresight.errors.ParseError` located by :class:`CheckContext` (file, line, key path).
+unit (:func:`_unknown_key_message`); :func:`cross_checks` applies the constraints between keys;
+:func:`unused_key_checks` refuses a key written in the file that the simulator would not use with the
+other keys as they are (:data:`CONDITIONAL_KEYS`: a slow-error time constant with no slow error, a
+node time with an explicit node, pointing keys beside an explicit ``q_BI0`` ...), so that no setting
+is ignored silently. Every error is a :class:`~boresight.errors.ParseError` located by
+:class:`CheckContext` (file, line, key path).
 """
 
 import dataclasses
@@ -234,4 +238,71 @@ def _polygon_checks(ctx, sc):
             "polygon.t_mid_s",
             f"the pass (trackers from t = {start:g} s, {POLYGON_TRACKER_MARGIN_S:g} s before the programmed"
             f" interval) must start after the ACAC scan ends at {sc.scan.duration_s:g} s; raise t_mid_s",
+        )
+
+
+def _slow(kind):
+    return lambda sc: sc.noise.tracker_slow_error not in kind
+
+
+CONDITIONAL_KEYS = (
+    ("noise", "tracker_slow_sigma_arcsec", _slow(("gauss-markov", "periodic")),
+     'used only with noise.tracker_slow_error = "gauss-markov" or "periodic"'),
+    ("noise", "tracker_slow_tau_s", _slow(("gauss-markov",)),
+     'used only with noise.tracker_slow_error = "gauss-markov"'),
+    ("noise", "tracker_slow_period_s", _slow(("periodic",)),
+     'used only with noise.tracker_slow_error = "periodic"'),
+    ("noise", "tracker_thermal_period_s", lambda sc: sc.noise.tracker_thermal_amplitude_arcsec == 0.0,
+     "used only with noise.tracker_thermal_amplitude_arcsec > 0"),
+    ("noise", "tracker_fov_correlation_deg", lambda sc: sc.noise.tracker_fov_error_arcsec == 0.0,
+     "used only with noise.tracker_fov_error_arcsec > 0"),
+    ("catalog", "path", lambda sc: sc.catalog.source != "csv", 'used only with catalog.source = "csv"'),
+    ("catalog", "faint_mag_limit", lambda sc: not sc.catalog.faint_extension,
+     "used only with catalog.faint_extension = true"),
+    ("catalog", "crossmatch_radius_arcsec", lambda sc: sc.catalog.true_motion == "none",
+     'used only with catalog.true_motion = "hipparcos"'),
+    ("orbit", "ltan_h", lambda sc: sc.orbit.raan_deg is not None,
+     "not used when orbit.raan_deg is given (it places the node)"),
+    *(
+        ("scan", key, lambda sc: sc.scan.q_BI0 is not None,
+         "not used when scan.q_BI0 is given (it sets the start attitude)")
+        for key in ("los_elevation_deg", "los_azimuth_deg", "roll_deg")
+    ),
+    ("polygon", "cross_track_m", lambda sc: sc.polygon is not None and sc.polygon.start_lat_deg is not None,
+     "not used when polygon.start_lat_deg, start_lon_deg and azimuth_deg place the strip"),
+    *(
+        ("polygon", key, lambda sc: sc.polygon is not None and bool(sc.polygon.points_csv),
+         "not used when polygon.points_csv gives the reference points")
+        for key in ("n_points", "half_width_m", "height_sigma_m")
+    ),
+)  # fmt: skip
+"""``(table, key, unused(scenario), when it is used)``: keys the simulator reads only in some settings."""
+
+
+def unused_key_checks(ctx, sc, data):
+    """A ParseError for the first key written in ``data`` that the simulator does not use in ``sc``.
+
+    The message names the key, why it is not used, and the closest key of its table that is used
+    (difflib, among the keys of the same unit first), e.g. ``tracker_slow_period_s`` given for a
+    Gauss-Markov slow error: did you mean ``tracker_slow_tau_s``?
+    """
+    for table, key, unused, when in CONDITIONAL_KEYS:
+        given = data.get(table)
+        if not isinstance(given, dict) or key not in given or not unused(sc):
+            continue
+        off = {k for t, k, u, _ in CONDITIONAL_KEYS if t == table and u(sc)}
+        cls = type(getattr(sc, table))
+        used = [
+            f.name for f in dataclasses.fields(cls) if f.name not in off and f.metadata.get("kind") != "table"
+        ]
+        unit = key.rsplit("_", 1)[-1]  # the closest key of the same unit first
+        same = [k for k in used if k.rsplit("_", 1)[-1] == unit]
+        close = difflib.get_close_matches(key, same, n=1, cutoff=0.6) or difflib.get_close_matches(
+            key, used, n=1, cutoff=0.6
+        )
+        hint = f"; did you mean {table}.{close[0]}?" if close else ""
+        raise ctx.error(
+            f"{table}.{key}",
+            f"key {table}.{key} is not used by the simulator ({when}): remove it or change the key it"
+            f" depends on{hint}",
         )
