@@ -24,7 +24,7 @@ from ..frames.orbit_csv import write_orbit_csv
 from ..sky import write_csv
 from .telemetry import write_star_trackers_csv, write_telescope_stars_csv
 
-__all__ = ["POLYGON_FILES", "RUN_FILES", "instrument_toml", "truth_document", "write_run"]
+__all__ = ["POLYGON_FILES", "RUN_FILES", "RUN_MARKER", "instrument_toml", "truth_document", "write_run"]
 
 RUN_FILES = (
     "instrument.toml",
@@ -369,12 +369,32 @@ def _write_polygon(result, run):
     ]
 
 
+RUN_MARKER = "truth.json"
+"""The file that marks a directory as a simulated run: only such a directory is ever replaced."""
+
+
 def write_run(result, run_dir):
-    """Write the run directory of ``result`` (every file atomically); returns the paths written."""
+    """Write the run directory of ``result`` as a whole; returns the paths written (in ``run_dir``).
+
+    The files are written into a sibling temporary directory that then replaces ``run_dir``
+    (:func:`boresight._atomic.atomic_directory`, docs/reliability.md §25): ``run_dir`` is the complete
+    old run or the complete new one, never a mixture, and a failure midway leaves the old one (or
+    nothing) and names the file that failed. An existing non-empty ``run_dir`` is replaced only if it
+    is a simulated run (it holds :data:`RUN_MARKER`); files a user put in it are carried over.
+    """
+    from .._atomic import atomic_directory
+
+    final = pathlib.Path(run_dir)
+    with atomic_directory(final, marker=RUN_MARKER, kind="simulated run") as build:
+        paths = _write_run_files(result, build.path)
+    return [final / pathlib.Path(q).relative_to(build.path) for q in paths]
+
+
+def _write_run_files(result, run):
+    """The files of the run directory, written into ``run`` (the directory being built)."""
     w = result.world
     sc = w.scenario
-    run = pathlib.Path(run_dir)
-    run.mkdir(parents=True, exist_ok=True)
+    run = pathlib.Path(run)
     paths = [run / "instrument.toml"]
     write_text_atomic(paths[-1], instrument_toml(result))
     table = tabulate(w.orbit, _orbit_times(sc, result))
