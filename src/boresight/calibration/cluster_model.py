@@ -13,13 +13,17 @@ One chain serves the calibration, ``boresight refine`` and the tracker-only reco
   false-alarm probability :data:`FUSION_FALSE_ALARM` is never used. The calibration leaves such
   samples out of its mount solve and fusion; :func:`fuse_calibrated_heads` leaves them out of the
   kept samples and reports them by interval and head (:func:`inconsistent_intervals`), so that a
-  reconstruction never outputs a sample its heads disagree on.
+  reconstruction never outputs a sample its heads disagree on;
+* :func:`gap_intervals` and :func:`tracker_gaps` report where the data stop for longer than
+  ``max_gap``: the same split as :func:`long_runs` and the smoother's segments, so that a gap the
+  report lists is exactly a place the cluster attitude is not bridged (docs/reliability.md §9).
 
 The calibration solves the mounts between resampling and fusing, so it calls
 :func:`~.head_samples.resample_heads` itself and then :func:`long_runs` and
 :func:`cluster_attitude_model` on its fusion.
 """
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,9 +37,11 @@ __all__ = [
     "FusedHeads",
     "cluster_attitude_model",
     "fuse_calibrated_heads",
+    "gap_intervals",
     "inconsistent_intervals",
     "inconsistent_samples",
     "long_runs",
+    "tracker_gaps",
 ]
 
 FUSION_FALSE_ALARM = 1e-6
@@ -78,16 +84,93 @@ def inconsistent_intervals(t, bad, used, max_gap):
     return tuple(out)
 
 
+def _runs(t, ok, max_gap):
+    """Index arrays of the runs of ``ok`` samples whose steps are all ≤ ``max_gap``."""
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return []
+    return np.split(idx, np.flatnonzero(np.diff(t[idx]) > max_gap) + 1)
+
+
 def long_runs(t, ok, max_gap, window):
     """Mask of the ``ok`` samples in runs (steps ≤ max_gap) of at least ``window`` samples."""
     keep = np.zeros(t.size, dtype=bool)
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return keep
-    for seg in np.split(idx, np.flatnonzero(np.diff(t[idx]) > max_gap) + 1):
+    for seg in _runs(t, ok, max_gap):
         if seg.size >= window:
             keep[seg] = True
     return keep
+
+
+def gap_intervals(t, ok, max_gap):
+    """``(t_last_before, t_first_after)`` [s] of every step > ``max_gap`` between ``ok`` samples.
+
+    The split of :func:`long_runs` (and of the smoother's segments): only gaps between samples,
+    none before the first or after the last.
+    """
+    runs = _runs(np.asarray(t, dtype=np.float64), ok, max_gap)
+    return tuple((float(t[a[-1]]), float(t[b[0]])) for a, b in itertools.pairwise(runs))
+
+
+def tracker_gaps(segments, heads, max_gap):
+    """Every gap of the tracker data, per head and for the fused cluster attitude (result.json ``gaps``).
+
+    Parameters
+    ----------
+    segments : sequence of (int, int, float, float)
+        The segments of the cluster attitude model (``SmootherAccounting.segments``: first and last
+        sample index and time); the fused gaps are the intervals between them.
+    heads : sequence of (int, str, ndarray, ndarray of bool)
+        Per head: index, name, time tags [s] of all its records and their usable flags.
+    max_gap : float
+        The largest step [s] the cluster stage bridges (``[cluster] max_gap_s``): a step above it is a gap.
+
+    Returns
+    -------
+    dict
+        ``threshold_s``; ``cluster``: rows ``start_s``, ``end_s``, ``duration_s``, ``heads`` (the heads
+        without a usable sample inside the gap) and ``heads_with_data`` (the others: too few together,
+        or in a stretch too short for the smoother); ``heads``: per head ``head``, ``name``,
+        ``first_s`` / ``last_s`` (its first and last usable sample, None when it has none),
+        ``n_gaps``, ``total_s`` and ``gaps`` (rows ``start_s``, ``end_s``, ``duration_s``, ``heads`` =
+        [that head], ``records_inside``: records inside the gap, all unusable — 0 for a telemetry
+        gap, more for a stretch the head reported invalid or rejected). Rows in time order.
+    """
+    usable = []
+    per_head = []
+    for index, name, t, ok in heads:
+        t, ok = np.asarray(t, dtype=np.float64), np.asarray(ok, dtype=bool)
+        tu = t[ok]
+        usable.append((int(index), tu))
+        rows = []
+        for a, b in gap_intervals(t, ok, max_gap):
+            inside = int(np.count_nonzero((t > a) & (t < b)))
+            rows.append({"start_s": a, "end_s": b, "duration_s": b - a, "heads": [int(index)],
+                         "records_inside": inside})  # fmt: skip
+        per_head.append(
+            {
+                "head": int(index),
+                "name": name,
+                "first_s": float(tu[0]) if tu.size else None,
+                "last_s": float(tu[-1]) if tu.size else None,
+                "n_gaps": len(rows),
+                "total_s": float(sum(r["duration_s"] for r in rows)),
+                "gaps": rows,
+            }
+        )
+    cluster = []
+    for (_, _, _, a), (_, _, b, _) in itertools.pairwise(segments):
+        a, b = float(a), float(b)
+        have = [p for p, tu in usable if np.any((tu > a) & (tu < b))]
+        cluster.append(
+            {
+                "start_s": a,
+                "end_s": b,
+                "duration_s": b - a,
+                "heads": [p for p, _ in usable if p not in have],
+                "heads_with_data": have,
+            }
+        )
+    return {"threshold_s": float(max_gap), "cluster": cluster, "heads": per_head}
 
 
 @dataclass(frozen=True)

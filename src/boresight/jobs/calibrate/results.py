@@ -65,6 +65,8 @@ class ClusterStage:
     summary: dict
     accounting: dict
     warnings: tuple = ()
+    gaps: dict = dataclasses.field(default_factory=dict)
+    """Tracker gaps per head and of the fused attitude (``cluster_model.tracker_gaps``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +152,8 @@ class CalibrationOutcome:
     paths: tuple
     timings_s: dict
     sensitivity: dict
+    gaps: dict = dataclasses.field(default_factory=dict)
+    """The tracker gaps of result.json (per head and of the fused cluster attitude)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,6 +17,7 @@ from ...calibration.cluster_model import (
     cluster_attitude_model,
     inconsistent_samples,
     long_runs,
+    tracker_gaps,
 )
 from ...calibration.cluster_systematics import cluster_systematics
 from ...calibration.mounts import head_groups
@@ -120,6 +121,7 @@ def stage_cluster(run, cfg):
     vs = v[sel]
     bad_fit = np.zeros(t.size, dtype=bool)
     for _ in range(3):
+        _check_overlap(run, [heads[p] for p in sel], vs, v[sel], t, bad_fit)
         mounts = estimate_mounts_gridded(q[sel], vs, q_TB, sc, sr)
         fused = fuse_heads(q[sel], vs, mounts.q_TA, sc, sr)
         new = inconsistent_samples(fused, FUSION_FALSE_ALARM)
@@ -174,6 +176,21 @@ def stage_cluster(run, cfg):
     acc = {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
     if n_short:
         warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
+    gaps = tracker_gaps(
+        model.smoother.accounting.segments,
+        [(h.index, h.name, h.t_s, h.use) for h in run.star_trackers.heads],
+        gap,
+    )
+    if gaps["cluster"]:
+        g = max(gaps["cluster"], key=lambda r: r["duration_s"])
+        warnings.append(
+            f"{len(gaps['cluster'])} gap(s) in the fused cluster attitude (steps > {gap:g} s, not bridged),"
+            f" {sum(r['duration_s'] for r in gaps['cluster']):.1f} s in all; the longest"
+            f" {g['duration_s']:.1f} s from t = {g['start_s']:.3f} s to {g['end_s']:.3f} s"
+            " (heads without data: "
+            + (", ".join(_head_label(run, p) for p in g["heads"]) or "none")
+            + "); see gaps in result.json"
+        )
     return ClusterStage(
         t=t,
         used=used,
@@ -188,6 +205,49 @@ def stage_cluster(run, cfg):
         summary=summary,
         accounting=acc,
         warnings=tuple(warnings),
+        gaps=gaps,
+    )
+
+
+def _head_label(run, index):
+    """``"1 (ST2)"``: a head by its index and name."""
+    h = [x for x in run.star_trackers.heads if x.index == index]
+    return f"{index} ({h[0].name})" if h and h[0].name else str(index)
+
+
+def _check_overlap(run, heads, vs, v, t, bad_fit):
+    """An InputError naming the heads (index and name) and the cause when the overlap graph of the
+    samples left for the mount solve is not connected (their relative mounts are unobservable)."""
+    from ...calibration.mounts import head_groups
+
+    def groups(valid):
+        cols = valid.sum(axis=0) >= 2
+        use = valid[:, cols].astype(np.int64)
+        return head_groups((use @ use.T) > 0)
+
+    now = groups(vs)
+    if len(now) < 2:
+        return
+    names = " | ".join("heads " + ", ".join(_head_label(run, heads[p].index) for p in g) for g in now)
+    if len(groups(v)) > 1:
+        cause = "they are never valid at the same time"
+        fix = "add data where heads of different groups are valid together"
+    else:
+        bad = np.flatnonzero(bad_fit)
+        span = f" (t = {t[bad[0]]:.3f} s to {t[bad[-1]]:.3f} s)" if bad.size else ""
+        cause = (
+            f"every sample they share fails the head-consistency test: {bad.size} fused sample(s){span}"
+            " where the heads disagree beyond the fusion χ² limit (docs/reliability.md §13); the usual"
+            " cause is a jump of one head's time tags (a clock fault"
+        )
+        acc = run.accounting_dict().get("star_trackers", {}).get("repaired", {})
+        n_order = int(acc.get("file_order_breaks", 0)) + int(acc.get("out_of_order", 0))
+        cause += f": {n_order} record(s) of {run.star_trackers.path} out of time order)" if n_order else ")"
+        fix = "check the time tags of the heads named, or leave the faulty head out with [cluster] heads"
+    raise InputError(
+        f"{run.star_trackers.path}: the mounts of the star-tracker heads cannot be solved: groups {names}"
+        f" never have a consistent valid sample in common ({cause}), so their relative mounts are"
+        f" unobservable; {fix}"
     )
 
 
