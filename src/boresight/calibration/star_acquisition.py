@@ -57,7 +57,7 @@ from ..constants import ARCSEC
 from .star_candidates import tangent_residuals
 from .star_consensus import solve_alignment
 
-__all__ = ["StarAcquisition"]
+__all__ = ["StarAcquisition", "acquisition_record"]
 
 _BACKGROUND_ANNULUS = (3.0, 30.0)  # inner and outer radius of the local-density annulus, in ρ
 _CELL_OVERLAP = 4.0  # overlapping cells of the scan statistic per independent cell
@@ -142,6 +142,53 @@ class StarAcquisition:
             " [star_id] alignment_sigma_arcsec if the misalignment exceeds the acquisition radius"
             f" ({self.radius_rad / ARCSEC / 3600.0:.3g}°)"
         )
+
+
+def _finite_or_none(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def acquisition_record(result):
+    """The star acquisition of a :class:`~.star_results.StarIdResult` as a plain dict (result.json).
+
+    ``mode`` says where the identifications come from: ``"a_priori"`` (the pass around the nominal
+    alignment; the acquisition did not run, or ran and did not lock) or ``"acquisition"`` (the pass
+    around the acquired alignment). ``offset_arcsec`` is the alignment correction found (V axes,
+    relative to the nominal alignment) by the pass used; ``consensus_support`` the transits behind its
+    vote. When the acquisition ran, ``acquisition`` holds what it did (:class:`StarAcquisition`: the
+    trigger, the candidate pairs that voted, the best mode's support against the significance limit,
+    the offset it found), else None.
+    """
+    acq = result.acquisition
+    used = acq is not None and bool(acq.acquired)
+    rec = {
+        "mode": "acquisition" if used else "a_priori",
+        "ran": acq is not None,
+        "consensus_ok": bool(result.consensus_ok),
+        "consensus_support": int(result.consensus_support),
+        "offset_arcsec": [_finite_or_none(x) for x in np.asarray(result.delta_V) / ARCSEC],
+        "acquisition": None,
+    }
+    if acq is not None:
+        rec["acquisition"] = {
+            "trigger": acq.trigger,
+            "acquired": bool(acq.acquired),
+            "reason": acq.reason,
+            "n_candidates": int(acq.n_votes),
+            "n_roll": int(acq.n_roll),
+            "support": int(acq.support),
+            "support_min": int(acq.support_min),
+            "expected_random": _finite_or_none(acq.expected_random),
+            "n_cells": _finite_or_none(acq.n_cells),
+            "false_lock_probability": _finite_or_none(acq.false_lock_probability),
+            "radius_deg": float(acq.radius_rad) / ARCSEC / 3600.0,
+            "vote_radius_arcsec": float(acq.vote_radius_rad) / ARCSEC,
+            "offset_arcsec": [_finite_or_none(x) for x in np.asarray(acq.delta_V) / ARCSEC],
+            "n_matched_prior": int(acq.n_matched_prior),
+            "n_matched_refined": int(acq.n_matched_refined),
+        }
+    return rec
 
 
 def _poisson_sf(k, lam):

@@ -9,6 +9,7 @@ import numpy as np
 from ..attitude import compose, conj, rotvec_from_quat
 from ..constants import ARCSEC
 from ..jobs.calibrate import calibrate_run
+from ..jobs.calibrate.report import gaps_line
 from ..jobs.calibrate.stages import Q_TA_BOUND_NOTE, V_AXES
 from ._progress import progress_printer
 
@@ -132,6 +133,18 @@ def format_summary(outcome):
     if tt is not None:
         lines.append(f"tracker time tags: {tt['note']}")
     lines.append(f"systematics: {outcome.cluster['systematics']['note']}")
+    if outcome.gaps:
+        lines.append(f"tracker gaps: {gaps_line(outcome.gaps)}")
+    acq = outcome.star_id.get("acquisition")
+    if acq is not None:
+        off = ", ".join("-" if x is None else f"{x:.2f}" for x in acq["offset_arcsec"])
+        a = acq["acquisition"]
+        ran = "" if a is None else f"; wide acquisition {'acquired' if a['acquired'] else 'NOT acquired'}"
+        ran += "" if a is None else f" ({a['n_candidates']} candidate pairs, support {a['support']})"
+        lines.append(
+            f"star identification: {acq['mode'].replace('_', '-')} pass, consensus of"
+            f' {acq["consensus_support"]} transit(s), offset ({off})" on v1, v2, v3{ran}'
+        )
     lines.append("")
     lines.append(f"{'stream':<28} {'in':>7} {'used':>7}  rejected by reason")
     for stream, a in outcome.accounting.items():

@@ -11,13 +11,14 @@ import pathlib
 import numpy as np
 
 from ...attitude import canonical, compose, conj, rotate
+from ...calibration.star_acquisition import acquisition_record
 from ...constants import ARCSEC
 from ...errors import InputError
 from .results import CalibrationOutcome
 from .stages import Q_TA_BOUND_NOTE, V_AXES
 from .truth import load_truth, truth_comparison, truth_rotations
 
-__all__ = ["REPORT_FILES", "report_files", "result_body", "write_report"]
+__all__ = ["GAPS_NOTE", "REPORT_FILES", "gaps_line", "report_files", "result_body", "write_report"]
 
 
 # ---------------------------------------------------------------------------------------------- body
@@ -126,6 +127,111 @@ def _head_rotations_dict(st):
     }
 
 
+GAPS_NOTE = (
+    "a gap is a step between usable tracker samples larger than [cluster] max_gap_s (threshold_s), the"
+    " largest step the cluster stage interpolates across: per head between its usable samples, and"
+    " for the fused cluster attitude between the segments of its smoothed model (never bridged;"
+    " cluster heads = the heads without a usable sample inside the gap)"
+)
+
+
+def _gap_tables(st):
+    """The tables of index.html: the gaps of the fused attitude and per head, the repairs, the acquisition."""
+    run, g = st.run, st.cluster.gaps
+    names = {h.index: h.name for h in run.star_trackers.heads}
+
+    def heads(ps):
+        return ", ".join(f"{p} ({names.get(p, '')})" for p in ps) or "–"
+
+    def span(r):
+        return f"{r['start_s']:.3f}", f"{r['end_s']:.3f}", f"{r['duration_s']:.3f}"
+
+    rows = [
+        ("fused cluster", *span(r), heads(r["heads"]), f"heads with data: {heads(r['heads_with_data'])}")
+        for r in g.get("cluster", ())
+    ]
+    for h in g.get("heads", ()):
+        rows += [
+            (
+                f"head {h['head']} ({h['name']})",
+                *span(r),
+                heads(r["heads"]),
+                f"{r['records_inside']} unusable record(s) inside" if r["records_inside"] else "no records",
+            )
+            for r in h["gaps"]
+        ]
+    if not rows:
+        rows = [("none", "–", "–", "–", "–", "–")]
+    tables = [
+        (
+            f"Tracker gaps (steps > {g.get('threshold_s', float('nan')):g} s)",
+            ("series", "start t_s", "end t_s", "duration [s]", "heads without usable data", "inside the gap"),
+            rows,
+        )
+    ]
+    rep = []
+    for stream, entry in _accounting(st).items():
+        if "repaired" not in entry:
+            continue
+        done = [(r, n) for r, n in entry["repaired"].items() if n]
+        rep.append((stream, sum(n for _, n in done), "; ".join(f"{r}: {n}" for r, n in done) or "none"))
+    tables.append(
+        (
+            "Repairs (records changed and kept, not rejected)",
+            ("stream", "records repaired", "repair: records"),
+            rep or [("none", 0, "–")],
+        )
+    )
+    acq = acquisition_record(st.star_id)
+    off = ", ".join("–" if x is None else f"{x:.2f}" for x in acq["offset_arcsec"])
+    a = acq["acquisition"]
+    arow = [
+        ("mode used", acq["mode"]),
+        (
+            "consensus support (transits)",
+            f"{acq['consensus_support']} ({'ok' if acq['consensus_ok'] else 'failed'})",
+        ),
+        ("alignment offset found, V axes [arcsec]", off),
+    ]
+    if a is None:
+        arow.append(("wide acquisition", "not run: the a-priori pass sufficed"))
+    else:
+        aoff = ", ".join("–" if x is None else f"{x:.1f}" for x in a["offset_arcsec"])
+        arow += [
+            (
+                "wide acquisition",
+                f"ran ({a['trigger'].replace('_', ' ')}): "
+                + ("acquired" if a["acquired"] else "NOT acquired: " + a["reason"]),
+            ),
+            ("candidate pairs that voted", str(a["n_candidates"])),
+            ("best mode support / significant from", f"{a['support']} / {a['support_min']}"),
+            (
+                "false-lock probability",
+                f"{a['false_lock_probability']:.2g}" if a["false_lock_probability"] is not None else "–",
+            ),
+            ("acquired offset, V axes [arcsec]", aoff),
+            ("matched: a-priori pass / refined pass", f"{a['n_matched_prior']} / {a['n_matched_refined']}"),
+        ]
+    tables.append(("Star acquisition", ("item", "value"), arow))
+    return tables
+
+
+def gaps_line(gaps):
+    """One line on the tracker gaps for the summary and index.html."""
+    c = gaps.get("cluster", ())
+    per = [f"{h['head']} ({h['name']}) {h['n_gaps']}" for h in gaps.get("heads", ()) if h["n_gaps"]]
+    if not c and not per:
+        return f"none (no step > {gaps.get('threshold_s', float('nan')):g} s between usable samples)"
+    text = f"{len(c)} in the fused cluster attitude ({sum(r['duration_s'] for r in c):.1f} s)"
+    if c:
+        text += (
+            ": "
+            + ", ".join(f"{r['start_s']:.1f}..{r['end_s']:.1f} s" for r in c[:5])
+            + (" ..." if len(c) > 5 else "")
+        )
+    return text + "; per head: " + (", ".join(per) or "none") + f" (steps > {gaps['threshold_s']:g} s)"
+
+
 def result_body(st, truth):
     est = st.estimates
     primary = est["direct"] if st.config.alignment_report == "direct" else est["windows"]
@@ -165,6 +271,7 @@ def result_body(st, truth):
             "consensus_ok": bool(res.consensus_ok),
             "consensus_support": int(res.consensus_support),
             "consensus_delta_V_arcsec": (res.delta_V / ARCSEC).tolist(),
+            "acquisition": acquisition_record(res),
             "rejections": [
                 {
                     "transit": r.transit,
@@ -180,6 +287,7 @@ def result_body(st, truth):
             ],
         },
         "windows": st.windows_info,
+        "gaps": {**st.cluster.gaps, "note": GAPS_NOTE},
         "accounting": _accounting(st),
         "warnings": list(st.warnings),
     }
@@ -427,6 +535,7 @@ def _write_report_files(st, report_dir, *, truth_path=None):
         ),
         ("heads used", ", ".join(str(p) for p in st.cluster.used)),
         ("transits identified", f"{st.star_id.n_matched} of {st.star_id.n_in}"),
+        ("tracker gaps", gaps_line(st.cluster.gaps)),
         ("systematic errors in σ", st.cluster.summary["systematics"]["note"]),
         ("tracker time-tag offset", st.sensitivity["tracker_time_tag_offset"]["note"]),
         ("frame S", S_DEFINITION),
@@ -442,6 +551,7 @@ def _write_report_files(st, report_dir, *, truth_path=None):
                 figures=figures,
                 facts=facts,
                 files=report_files(out),
+                tables=_gap_tables(st),
             )
         )
     )
@@ -468,4 +578,5 @@ def _write_report_files(st, report_dir, *, truth_path=None):
         paths=tuple(paths),
         timings_s=dict(st.timings_s),
         sensitivity=st.sensitivity,
+        gaps=body["gaps"],
     )
