@@ -29,10 +29,12 @@ from .results import AlignmentStage, ClusterStage, RotationEstimate
 
 __all__ = [
     "FUSION_FALSE_ALARM",
+    "MIN_TRANSITS",
     "Q_TA_BOUND_NOTE",
     "S_AXES",
     "T_AXES",
     "V_AXES",
+    "identification_failed_message",
     "matched_transits",
     "nominal_geometry",
     "q_TA_estimates",
@@ -376,7 +378,72 @@ def stage_star_id(run, geometry, cluster, cfg):
             alignment_sigma=cfg.star_id_alignment_sigma_arcsec * ARCSEC,
             config=sid_cfg,
         )
+    if res.n_matched < MIN_TRANSITS:
+        raise InputError(identification_failed_message(run, geometry, res, cfg))
     return res
+
+
+MIN_TRANSITS = 3
+"""Fewest identified transits the alignment solves with."""
+
+
+def _unit_hints(run, geometry):
+    """What in instrument.toml looks like a wrong unit: the focal length against the TDI synchronism.
+
+    A TDI CCD clocks its lines at the speed of the image: ``pixel_pitch_m / line_period_s = ω f``
+    ([SB] Sec. 2), so the scan rate, the line period and the pixel pitch of the file give the focal
+    length they imply; a declared one 1000 times larger is in mm.
+    """
+    ts = run.instrument.telescope
+    w = geometry.scan_rate_rad_s
+    if not (w > 0 and ts.line_period_s > 0):
+        return []
+    f_tdi = ts.pixel_pitch_m / (ts.line_period_s * w)
+    ratio = ts.focal_length_m / f_tdi
+    if 0.9 < ratio < 1.1:
+        return []
+    path, f = run.instrument.path, ts.focal_length_m
+    if 900.0 < ratio < 1100.0:
+        return [
+            f"the units of {path}: [telescope] focal_length_m = {f:g} looks like mm, not m (the pixel"
+            f" pitch, line period and scan rate imply {f_tdi:.4g} m); write it in metres"
+        ]
+    if 9e-4 < ratio < 1.1e-3:
+        return [
+            f"the units of {path}: [telescope] pixel_pitch_m = {ts.pixel_pitch_m:g} looks like mm or"
+            f" [telescope] focal_length_m = {f:g} like km (the TDI synchronism implies f = {f_tdi:.4g} m)"
+        ]
+    return [
+        f"the units of {path}: [telescope] focal_length_m = {f:g} m disagrees with the {f_tdi:.4g} m that"
+        " its pixel_pitch_m, line_period_s and [scan] rate_deg_s imply (TDI synchronism); check their units"
+    ]
+
+
+def identification_failed_message(run, geometry, res, cfg):
+    """The one-line error when star identification leaves too few transits: counts, the most likely
+    causes (units of the instrument file, the alignment prior) and the config key to change."""
+    sig = cfg.star_id_alignment_sigma_arcsec
+    reach = sig * cfg.star_id_search_sigmas
+    causes = _unit_hints(run, geometry)
+    causes.append(
+        f"the alignment prior: the true misalignment is beyond [star_id] alignment_sigma_arcsec = {sig:g}"
+        f' (× search_sigmas {cfg.star_id_search_sigmas:g} = {reach:g}" of search); raise'
+        " [star_id] alignment_sigma_arcsec in the calibration config (--config)"
+    )
+    causes.append("a catalog, epoch or orbit that is not the run's")
+    acq = res.acquisition
+    tried = (
+        ""
+        if acq is None
+        else f"; the wide acquisition ran and {'locked' if acq.acquired else 'found no lock'}"
+    )
+    counts = ", ".join(f"{k} {v}" for k, v in res.counts.items() if v) or "none"
+    return (
+        f"star identification failed: only {res.n_matched} of {res.n_in} telescope transit(s) identified"
+        f" (need {MIN_TRANSITS}; consensus support {res.consensus_support}, need {cfg.star_id_min_consensus}"
+        f"{tried}; rejected: {counts}); most likely causes: "
+        + "; ".join(f"({k}) {c}" for k, c in enumerate(causes, 1))
+    )
 
 
 def catalog_position_sigma_arcsec(run, mag, pm_known):
@@ -567,8 +634,8 @@ def stage_alignment(run, geometry, cluster, tr, cfg):
     """Stage 4-5: windows, the alignment routes, q_VT_p, q_SA; drift and time-tag summaries."""
     model = cluster.model
     q_nom = q_VA_nominal(run.instrument)
-    if len(tr) < 3:
-        raise InputError(f"only {len(tr)} identified transit(s): the alignment needs at least 3")
+    if len(tr) < MIN_TRANSITS:
+        raise InputError(f"only {len(tr)} identified transit(s): the alignment needs at least {MIN_TRANSITS}")
     wins, q_sm, n_unf, t_win = _window_stage(tr, model, cfg)
     errors = model.errors(tr.t_s)
     kw = {"weighting": "gls", "n_iter": cfg.alignment_n_iter, "errors": errors}
