@@ -85,6 +85,28 @@ def _jump_back(path, head, after_s, dt_s):
     _write_lines(path, lines)
 
 
+def _cut_interval(path, start_s, stop_s):
+    """The records of every head with ``start_s <= t_s < stop_s`` removed (a telemetry gap)."""
+    lines, k = _records(path)
+    kept = lines[:k] + [ln for ln in lines[k:] if not (start_s <= float(ln.split(",")[0]) < stop_s)]
+    n = len(kept) - k
+    _write_lines(path, [f"# records: {n}" if ln.startswith("# records:") else ln for ln in kept])
+
+
+def _scale_quaternion(path, row, factor):
+    """Record ``row``'s quaternion times ``factor`` (a norm error the reader renormalises)."""
+    lines, k = _records(path)
+    cells = lines[k + row].split(",")
+    cells[2:6] = [repr(float(x) * factor) for x in cells[2:6]]
+    lines[k + row] = ",".join(cells)
+    _write_lines(path, lines)
+
+
+def _not_a_run_dir(c):
+    (c["tmp"] / "notrun").mkdir()
+    (c["tmp"] / "notrun" / "mine.txt").write_text("a user's file\n")
+
+
 def _replace_text(path, old, new):
     text = path.read_text()
     assert old in text
@@ -468,6 +490,45 @@ CASES = [
         lambda c: _jump_back(c["run"] / "star_trackers.csv", 1, 500.0, 5.0),
         "the heads 0 (ST1), 1 (ST2) disagree",
     ),
+    # §16: identification that fails names the likely causes and the config key
+    (
+        "s16-focal-length-in-mm",
+        _calib(),
+        lambda c: _replace_text(
+            c["run"] / "instrument.toml", "focal_length_m = 4.0\n", "focal_length_m = 4000.0\n"
+        ),
+        (
+            "star identification failed",
+            "focal_length_m = 4000 looks like mm, not m",
+            "[star_id] alignment_sigma_arcsec",
+        ),
+    ),
+    # §13: a time-tag jump of one head: the mount solve's refusal names the heads and the cause
+    (
+        "s13-calibrate-time-tag-jump",
+        _calib(),
+        lambda c: _jump_back(c["run"] / "star_trackers.csv", 1, 500.0, 5.0),
+        ("heads 0 (ST1), 3 (ST4) | heads 1 (ST2)", "head-consistency test", "time tags"),
+    ),
+    # §23: a scenario key the simulator would not use
+    (
+        "s23-scenario-unused-key",
+        ["simulate", "{file}", "-o", "{tmp}/sim"],
+        lambda c: c["file"].write_text(
+            '[noise]\ntracker_slow_error = "gauss-markov"\ntracker_slow_period_s = 600.0\n'
+        ),
+        (
+            "noise.tracker_slow_period_s is not used by the simulator",
+            "did you mean noise.tracker_slow_tau_s?",
+        ),
+    ),
+    # §25: simulate replaces only a simulated run directory
+    (
+        "s25-simulate-into-a-directory-not-a-run",
+        ["simulate", "paper-acac", "-o", "{tmp}/notrun", "-q"],
+        _not_a_run_dir,
+        "not a boresight simulated run (no truth.json)",
+    ),
     (
         "s09-reconstruct-outside-data",
         _recon("--start", "-1000", "--stop", "200", "--step", "10"),
@@ -503,7 +564,8 @@ def test_user_error_is_one_line_exit_2(base, tmp_path, capsys, monkeypatch, argv
     assert "Traceback" not in out + err
     errors = [ln for ln in err.splitlines() if ln.startswith("boresight: error:")]
     assert len(errors) == 1, err
-    assert phrase in errors[0], errors[0]
+    for ph in phrase if isinstance(phrase, tuple) else (phrase,):
+        assert ph in errors[0], errors[0]
 
 
 def test_suite_size():
@@ -566,3 +628,89 @@ def test_reconstruct_never_outputs_a_sample_its_heads_disagree_on(base, tmp_path
     clean = reconstruct_run(run, report, tmp_path / "rec0" / "out.aem").reconstruction
     assert clean.warnings == ()
     assert clean.accounting["rejected"]["heads_disagree"] == 0
+
+
+def test_gaps_repairs_and_acquisition_are_reported(base, tmp_path, capsys):
+    """A 10-minute gap of every head and one renormalised record: result.json, the summary and
+    index.html list the gap (per head and for the fused attitude), the repair and the acquisition."""
+    run, _ = base
+    bad = tmp_path / "run"
+    shutil.copytree(run, bad)
+    _cut_interval(bad / "star_trackers.csv", 150.0, 750.0)
+    _scale_quaternion(bad / "star_trackers.csv", 3, 1.0004)
+    out = tmp_path / "out"
+    assert main(["calibrate", str(bad), "-o", str(out), "-q"]) == 0
+    text = capsys.readouterr().out
+    doc = json.loads((out / "result.json").read_text())
+    gaps = doc["gaps"]
+    assert gaps["threshold_s"] == doc["config"]["cluster"]["max_gap_s"]
+    (g,) = gaps["cluster"]
+    assert g["start_s"] < 150.0
+    assert g["end_s"] >= 750.0
+    assert g["duration_s"] > 600.0
+    assert g["heads_with_data"] + g["heads"]
+    assert set(g["heads"]).isdisjoint(g["heads_with_data"])
+    head0 = next(h for h in gaps["heads"] if h["head"] == 0)
+    assert head0["n_gaps"] == 1
+    assert head0["gaps"][0]["records_inside"] == 0
+    assert 149.0 < head0["gaps"][0]["start_s"] < 150.0
+    assert head0["gaps"][0]["end_s"] == 750.0
+    assert any("gap(s) in the fused cluster attitude" in w for w in doc["warnings"])
+    assert "tracker gaps: 1 in the fused cluster attitude" in text
+    assert doc["accounting"]["star_trackers"]["repaired"]["renormalized"] == 1
+    acq = doc["star_id"]["acquisition"]
+    assert acq["mode"] == "a_priori"
+    assert acq["consensus_ok"]
+    assert len(acq["offset_arcsec"]) == 3
+    assert "star identification: a-priori pass" in text
+    html = (out / "index.html").read_text()
+    for title in ("Tracker gaps (steps &gt; 1 s)", "Repairs (records changed and kept", "Star acquisition"):
+        assert title in html
+    assert "renormalized: 1" in html
+
+
+def test_the_gap_of_the_clean_run_is_where_only_one_head_is_valid(base):
+    """Head 1 (ST2) leaves at 674 s, head 3 (ST4) comes at 779 s, head 2 never: between them only
+    head 0 is valid, so the fused attitude has a gap there (and none of the heads has one)."""
+    _, report = base
+    doc = json.loads((report / "result.json").read_text())
+    heads = {h["head"]: h for h in doc["gaps"]["heads"]}
+    assert set(heads) == {0, 1, 2, 3}
+    assert all(h["n_gaps"] == 0 for h in heads.values())
+    assert heads[2]["first_s"] is None
+    (g,) = doc["gaps"]["cluster"]
+    assert (g["start_s"], g["end_s"]) == (heads[1]["last_s"], heads[3]["first_s"])
+    assert g["heads_with_data"] == [0]
+    assert g["heads"] == [1, 2, 3]
+    assert doc["star_id"]["acquisition"]["acquisition"] is None
+
+
+def test_simulate_failing_midway_leaves_the_old_run_or_nothing(base, tmp_path, monkeypatch, capsys):
+    """docs/reliability.md §25: the run directory is built aside and swapped in; a failure while
+    writing catalog.csv (after the telemetry files) leaves the old run untouched, or no directory."""
+    import errno
+
+    import boresight.io.run_writer as run_writer
+
+    old = tmp_path / "old"
+    assert main(["simulate", "paper-acac", "-o", str(old), "-q"]) == 0
+    (old / "notes.txt").write_text("mine\n")
+    before = {p.name: p.read_bytes() for p in old.iterdir()}
+
+    def failing(path, *args, **kwargs):  # the disk fills up while catalog.csv is written
+        from boresight._atomic import atomic_output
+
+        with atomic_output(path):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(run_writer, "write_csv", failing)
+    capsys.readouterr()
+    for target in (old, tmp_path / "new"):
+        assert main(["simulate", "paper-acac", "-o", str(target), "--seed", "5", "-q"]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err
+        assert "catalog.csv" in err, err
+        assert "unchanged" in err, err
+    assert {p.name: p.read_bytes() for p in old.iterdir()} == before
+    assert not (tmp_path / "new").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old"]
