@@ -24,7 +24,15 @@ from ..frames.orbit_csv import write_orbit_csv
 from ..sky import write_csv
 from .telemetry import write_star_trackers_csv, write_telescope_stars_csv
 
-__all__ = ["POLYGON_FILES", "RUN_FILES", "RUN_MARKER", "instrument_toml", "truth_document", "write_run"]
+__all__ = [
+    "POLYGON_FILES",
+    "RUN_FILES",
+    "RUN_MARKER",
+    "check_run_dir",
+    "instrument_toml",
+    "truth_document",
+    "write_run",
+]
 
 RUN_FILES = (
     "instrument.toml",
@@ -371,6 +379,21 @@ def _write_polygon(result, run):
 
 RUN_MARKER = "truth.json"
 """The file that marks a directory as a simulated run: only such a directory is ever replaced."""
+
+
+def check_run_dir(run_dir):
+    """A DirectoryWriteError now, before any work, when :func:`write_run` would refuse ``run_dir``
+    (a path that is not a directory, or a non-empty directory that is not a simulated run)."""
+    from .._atomic import DirectoryWriteError
+
+    d = pathlib.Path(run_dir)
+    if d.is_symlink() or (d.exists() and not d.is_dir()):
+        raise DirectoryWriteError(f"{d}: exists and is not a directory; cannot write the simulated run there")
+    if d.is_dir() and any(d.iterdir()) and not (d / RUN_MARKER).exists():
+        raise DirectoryWriteError(
+            f"{d}: an existing directory that is not a boresight simulated run (no {RUN_MARKER});"
+            " refusing to replace it: give a new or empty directory"
+        )
 
 
 def write_run(result, run_dir):

@@ -6,7 +6,7 @@
 
 from collections.abc import Callable
 
-from ..io.run_writer import write_run
+from ..io.run_writer import check_run_dir, write_run
 from ..simulation.run import simulate
 
 __all__ = ["simulate_to_dir"]
@@ -20,7 +20,9 @@ def simulate_to_dir(scenario, run_dir, seed=None, *, progress: Callable | None =
     scenario : Scenario, path-like or str
         A parsed scenario, a scenario TOML file or a built-in name (``paper-acac``, ``paper-earth-polygon``).
     run_dir : path-like
-        The run directory to write (created).
+        The run directory to write: created, or replaced as a whole if it is a simulated run
+        (:func:`~boresight.io.run_writer.write_run`); anything else there is refused before the
+        simulation starts.
     seed : int, optional
         Seed of every random draw (default: the scenario's).
     progress : callable, optional
@@ -31,6 +33,7 @@ def simulate_to_dir(scenario, run_dir, seed=None, *, progress: Callable | None =
     (SimulationResult, list of str)
         The simulation and the paths written.
     """
+    check_run_dir(run_dir)
     result = simulate(scenario, seed, progress=progress)
     if progress is not None:
         progress("writing", 6, 6)
