@@ -96,3 +96,31 @@ def test_every_point_of_every_study_loads(path):
     spec = load_study(path)
     for k in range(len(spec.points())):
         _scenario_and_config(spec.task(k, 0))
+
+
+@pytest.mark.parametrize("name", BUILTIN_SCENARIOS)
+def test_the_bundled_scenarios_without_the_reference_world_load(name):
+    from boresight.simulation.scenario_schema import without_reference_world
+
+    sc = parse_scenario(without_reference_world(load_scenario(name).text))
+    assert sc.noise.tracker_fov_error_arcsec == 0.0
+    assert sc.catalog.true_motion == "none"
+
+
+def test_a_study_that_switches_a_term_off_keeps_the_bases_keys():
+    """A study parameter that turns the field-of-view error off leaves the base's correlation length
+    without effect: no error (the study wrote the switch, not the key); a key the study itself
+    sets without effect is still refused."""
+    from boresight.studies.spec import parse_study
+    from boresight.studies.worker import _scenario_and_config
+
+    head = (
+        '[study]\nname = "t"\nseed = 1\nruns_per_point = 1\nmodel = "pipeline"\n'
+        '[base]\nscenario = "paper-acac"\n'
+    )
+    spec = parse_study(head + '[[axis]]\n"noise.tracker_fov_error_arcsec" = [0.0, 1.0]\n')
+    for k in range(2):
+        _scenario_and_config(spec.task(k, 0))
+    spec = parse_study(head + '[set]\n"noise.tracker_slow_tau_s" = 100.0\n')
+    with pytest.raises(ParseError, match=r"noise\.tracker_slow_tau_s is not used by the simulator"):
+        _scenario_and_config(spec.task(0, 0))

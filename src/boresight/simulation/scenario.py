@@ -91,7 +91,7 @@ class Scenario:
         return 0.5 * self.scan.duration_s if t is None else t
 
 
-def parse_scenario(text, *, source="<string>"):
+def parse_scenario(text, *, source="<string>", unused_ok=()):
     """Parse and validate scenario TOML ``text`` (rules: module docstring).
 
     Parameters
@@ -100,6 +100,9 @@ def parse_scenario(text, *, source="<string>"):
         The TOML text.
     source : str
         Name used in error messages (a path, or ``builtin:NAME``).
+    unused_ok : collection of str
+        Dotted keys (``noise.tracker_fov_correlation_deg``) that may be written and yet unused: a
+        study's base scenario keeps a key whose term a study parameter switches off.
 
     Returns
     -------
@@ -115,7 +118,7 @@ def parse_scenario(text, *, source="<string>"):
         raise ParseError(f"not valid TOML: {exc}", path=source, line=line, text=shown) from None
     sc = build_table(ctx, Scenario, data, "")
     cross_checks(ctx, sc)
-    unused_key_checks(ctx, sc, data)
+    unused_key_checks(ctx, sc, data, unused_ok)
     return dataclasses.replace(sc, text=text, source=str(source))
 
 

@@ -279,16 +279,17 @@ CONDITIONAL_KEYS = (
 """``(table, key, unused(scenario), when it is used)``: keys the simulator reads only in some settings."""
 
 
-def unused_key_checks(ctx, sc, data):
+def unused_key_checks(ctx, sc, data, unused_ok=()):
     """A ParseError for the first key written in ``data`` that the simulator does not use in ``sc``.
 
     The message names the key, why it is not used, and the closest key of its table that is used
     (difflib, among the keys of the same unit first), e.g. ``tracker_slow_period_s`` given for a
-    Gauss-Markov slow error: did you mean ``tracker_slow_tau_s``?
+    Gauss-Markov slow error: did you mean ``tracker_slow_tau_s``? The dotted keys of ``unused_ok``
+    are let through.
     """
     for table, key, unused, when in CONDITIONAL_KEYS:
         given = data.get(table)
-        if not isinstance(given, dict) or key not in given or not unused(sc):
+        if not isinstance(given, dict) or key not in given or not unused(sc) or f"{table}.{key}" in unused_ok:
             continue
         off = {k for t, k, u, _ in CONDITIONAL_KEYS if t == table and u(sc)}
         cls = type(getattr(sc, table))

@@ -47,8 +47,10 @@ def without_reference_world(text):
     """Scenario TOML ``text`` with every key of :data:`REFERENCE_WORLD_KEYS` set back to its default.
 
     The world an estimator that models none of these terms expects (e.g. ``paper-acac`` as it was
-    before them): each ``key = value`` line of those keys in its section is rewritten, every other
-    line kept; a key that is not in the text already has its default.
+    before them): each ``key = value`` line of those keys in its section is rewritten, and the line
+    of a key that only these terms use (:data:`_REFERENCE_WORLD_ONLY`, which a scenario may not
+    write once its term is off) is commented out; every other line is kept; a key that is not in the
+    text already has its default.
     """
     import re
 
@@ -67,8 +69,18 @@ def without_reference_world(text):
         if m and (section, m.group(2)) in defaults:
             eol = m.group(7) or ""
             line = f"{m.group(1)}{m.group(2)}{m.group(3)}{defaults[(section, m.group(2))]}{m.group(5)}{eol}"
+        elif m and f"{section}.{m.group(2)}" in _REFERENCE_WORLD_ONLY:
+            line = f"{m.group(1)}# {line[len(m.group(1)) :]}"
         out.append(line)
     return "".join(out)
+
+
+_REFERENCE_WORLD_ONLY = (
+    "noise.tracker_thermal_period_s",
+    "noise.tracker_fov_correlation_deg",
+    "catalog.crossmatch_radius_arcsec",
+)
+"""Keys used only by terms of :data:`REFERENCE_WORLD_KEYS` (off in :func:`without_reference_world`)."""
 
 
 POLYGON_TRACKER_MARGIN_S = 20.0

@@ -21,7 +21,7 @@ import warnings
 
 from .._toml import dump_toml
 from ..errors import InputError
-from .keys import set_dotted
+from .keys import flatten, set_dotted
 
 __all__ = ["execute_run", "limit_blas_threads", "single_thread_blas"]
 
@@ -41,7 +41,13 @@ def _scenario_and_config(task):
             set_dotted(cal, key.partition(".")[2], value)
         elif head != "synthetic":
             set_dotted(data, key, value)
-    sc = parse_scenario(dump_toml(data), source=f"run {task.run_id} (base {task.base_source} + study params)")
+    # a key of the base that a study parameter leaves without effect (a term switched off) is no error
+    from_base = set(flatten(task.base)) - set(task.params)
+    sc = parse_scenario(
+        dump_toml(data),
+        source=f"run {task.run_id} (base {task.base_source} + study params)",
+        unused_ok=from_base,
+    )
     if task.model == "pipeline":
         cal.setdefault("report", {}).setdefault("figures", False)
     with tempfile.TemporaryDirectory(prefix="boresight-cfg-") as tmp:
