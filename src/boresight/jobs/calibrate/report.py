@@ -130,12 +130,14 @@ def _head_rotations_dict(st):
 GAPS_NOTE = (
     "a gap is a step between usable tracker samples larger than [cluster] max_gap_s (threshold_s), the"
     " largest step the cluster stage interpolates across: per head between its usable samples, and"
-    " for the fused cluster attitude between the segments of its smoothed model (never bridged;"
-    " cluster heads = the heads without a usable sample inside the gap)"
+    " for the fused cluster attitude between the segments of its smoothed model, which is never"
+    " bridged; a gap of the fused attitude lists as heads those without a usable sample inside it and"
+    " as heads_with_data the others (too few valid together, or in a stretch shorter than the"
+    " smoother window)"
 )
 
 
-def _gap_tables(st):
+def _extra_tables(st):
     """The tables of index.html: the gaps of the fused attitude and per head, the repairs, the acquisition."""
     run, g = st.run, st.cluster.gaps
     names = {h.index: h.name for h in run.star_trackers.heads}
@@ -551,7 +553,7 @@ def _write_report_files(st, report_dir, *, truth_path=None):
                 figures=figures,
                 facts=facts,
                 files=report_files(out),
-                tables=_gap_tables(st),
+                tables=_extra_tables(st),
             )
         )
     )

@@ -390,15 +390,18 @@ MIN_TRANSITS = 3
 def _unit_hints(run, geometry):
     """What in instrument.toml looks like a wrong unit: the focal length against the TDI synchronism.
 
-    A TDI CCD clocks its lines at the speed of the image: ``pixel_pitch_m / line_period_s = ω f``
-    ([SB] Sec. 2), so the scan rate, the line period and the pixel pitch of the file give the focal
-    length they imply; a declared one 1000 times larger is in mm.
+    A TDI CCD clocks its lines at the speed of the image, ``line_period_s = pixel_pitch_m / (f ω)``
+    (:func:`~boresight.instruments.telescope.matched_line_period`), so the scan rate, the line period
+    and the pixel pitch of the file give the focal length they imply; a declared one 1000 times
+    larger is in mm.
     """
+    from ...instruments.telescope import matched_line_period
+
     ts = run.instrument.telescope
     w = geometry.scan_rate_rad_s
-    if not (w > 0 and ts.line_period_s > 0):
+    if not (w > 0 and ts.line_period_s > 0 and ts.focal_length_m > 0 and ts.pixel_pitch_m > 0):
         return []
-    f_tdi = ts.pixel_pitch_m / (ts.line_period_s * w)
+    f_tdi = ts.focal_length_m * matched_line_period(ts.focal_length_m, ts.pixel_pitch_m, w) / ts.line_period_s
     ratio = ts.focal_length_m / f_tdi
     if 0.9 < ratio < 1.1:
         return []
@@ -410,8 +413,9 @@ def _unit_hints(run, geometry):
         ]
     if 9e-4 < ratio < 1.1e-3:
         return [
-            f"the units of {path}: [telescope] pixel_pitch_m = {ts.pixel_pitch_m:g} looks like mm or"
-            f" [telescope] focal_length_m = {f:g} like km (the TDI synchronism implies f = {f_tdi:.4g} m)"
+            f"the units of {path}: [telescope] focal_length_m = {f:g} is 1000 times smaller than the"
+            f" {f_tdi:.4g} m its pixel pitch, line period and scan rate imply: km instead of m, or"
+            f" pixel_pitch_m = {ts.pixel_pitch_m:g} in mm"
         ]
     return [
         f"the units of {path}: [telescope] focal_length_m = {f:g} m disagrees with the {f_tdi:.4g} m that"
