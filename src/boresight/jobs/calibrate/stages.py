@@ -17,6 +17,7 @@ from ...calibration.cluster_model import (
     cluster_attitude_model,
     inconsistent_samples,
     long_runs,
+    tracker_gaps,
 )
 from ...calibration.cluster_systematics import cluster_systematics
 from ...calibration.mounts import head_groups
@@ -28,10 +29,12 @@ from .results import AlignmentStage, ClusterStage, RotationEstimate
 
 __all__ = [
     "FUSION_FALSE_ALARM",
+    "MIN_TRANSITS",
     "Q_TA_BOUND_NOTE",
     "S_AXES",
     "T_AXES",
     "V_AXES",
+    "identification_failed_message",
     "matched_transits",
     "nominal_geometry",
     "q_TA_estimates",
@@ -120,6 +123,7 @@ def stage_cluster(run, cfg):
     vs = v[sel]
     bad_fit = np.zeros(t.size, dtype=bool)
     for _ in range(3):
+        _check_overlap(run, [heads[p] for p in sel], vs, v[sel], t, bad_fit)
         mounts = estimate_mounts_gridded(q[sel], vs, q_TB, sc, sr)
         fused = fuse_heads(q[sel], vs, mounts.q_TA, sc, sr)
         new = inconsistent_samples(fused, FUSION_FALSE_ALARM)
@@ -174,6 +178,21 @@ def stage_cluster(run, cfg):
     acc = {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
     if n_short:
         warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
+    gaps = tracker_gaps(
+        model.smoother.accounting.segments,
+        [(h.index, h.name, h.t_s, h.use) for h in run.star_trackers.heads],
+        gap,
+    )
+    if gaps["cluster"]:
+        g = max(gaps["cluster"], key=lambda r: r["duration_s"])
+        warnings.append(
+            f"{len(gaps['cluster'])} gap(s) in the fused cluster attitude (steps > {gap:g} s, not bridged),"
+            f" {sum(r['duration_s'] for r in gaps['cluster']):.1f} s in all; the longest"
+            f" {g['duration_s']:.1f} s from t = {g['start_s']:.3f} s to {g['end_s']:.3f} s"
+            " (heads without data: "
+            + (", ".join(_head_label(run, p) for p in g["heads"]) or "none")
+            + "); see gaps in result.json"
+        )
     return ClusterStage(
         t=t,
         used=used,
@@ -188,6 +207,49 @@ def stage_cluster(run, cfg):
         summary=summary,
         accounting=acc,
         warnings=tuple(warnings),
+        gaps=gaps,
+    )
+
+
+def _head_label(run, index):
+    """``"1 (ST2)"``: a head by its index and name."""
+    h = [x for x in run.star_trackers.heads if x.index == index]
+    return f"{index} ({h[0].name})" if h and h[0].name else str(index)
+
+
+def _check_overlap(run, heads, vs, v, t, bad_fit):
+    """An InputError naming the heads (index and name) and the cause when the overlap graph of the
+    samples left for the mount solve is not connected (their relative mounts are unobservable)."""
+    from ...calibration.mounts import head_groups
+
+    def groups(valid):
+        cols = valid.sum(axis=0) >= 2
+        use = valid[:, cols].astype(np.int64)
+        return head_groups((use @ use.T) > 0)
+
+    now = groups(vs)
+    if len(now) < 2:
+        return
+    names = " | ".join("heads " + ", ".join(_head_label(run, heads[p].index) for p in g) for g in now)
+    if len(groups(v)) > 1:
+        cause = "they are never valid at the same time"
+        fix = "add data where heads of different groups are valid together"
+    else:
+        bad = np.flatnonzero(bad_fit)
+        span = f" (t = {t[bad[0]]:.3f} s to {t[bad[-1]]:.3f} s)" if bad.size else ""
+        cause = (
+            f"every sample they share fails the head-consistency test: {bad.size} fused sample(s){span}"
+            " where the heads disagree beyond the fusion χ² limit (docs/reliability.md §13); the usual"
+            " cause is a jump of one head's time tags (a clock fault"
+        )
+        acc = run.accounting_dict().get("star_trackers", {}).get("repaired", {})
+        n_order = int(acc.get("file_order_breaks", 0)) + int(acc.get("out_of_order", 0))
+        cause += f": {n_order} record(s) of {run.star_trackers.path} out of time order)" if n_order else ")"
+        fix = "check the time tags of the heads named, or leave the faulty head out with [cluster] heads"
+    raise InputError(
+        f"{run.star_trackers.path}: the mounts of the star-tracker heads cannot be solved: groups {names}"
+        f" never have a consistent valid sample in common ({cause}), so their relative mounts are"
+        f" unobservable; {fix}"
     )
 
 
@@ -316,7 +378,76 @@ def stage_star_id(run, geometry, cluster, cfg):
             alignment_sigma=cfg.star_id_alignment_sigma_arcsec * ARCSEC,
             config=sid_cfg,
         )
+    if res.n_matched < MIN_TRANSITS:
+        raise InputError(identification_failed_message(run, geometry, res, cfg))
     return res
+
+
+MIN_TRANSITS = 3
+"""Fewest identified transits the alignment solves with."""
+
+
+def _unit_hints(run, geometry):
+    """What in instrument.toml looks like a wrong unit: the focal length against the TDI synchronism.
+
+    A TDI CCD clocks its lines at the speed of the image, ``line_period_s = pixel_pitch_m / (f ω)``
+    (:func:`~boresight.instruments.telescope.matched_line_period`), so the scan rate, the line period
+    and the pixel pitch of the file give the focal length they imply; a declared one 1000 times
+    larger is in mm.
+    """
+    from ...instruments.telescope import matched_line_period
+
+    ts = run.instrument.telescope
+    w = geometry.scan_rate_rad_s
+    if not (w > 0 and ts.line_period_s > 0 and ts.focal_length_m > 0 and ts.pixel_pitch_m > 0):
+        return []
+    f_tdi = ts.focal_length_m * matched_line_period(ts.focal_length_m, ts.pixel_pitch_m, w) / ts.line_period_s
+    ratio = ts.focal_length_m / f_tdi
+    if 0.9 < ratio < 1.1:
+        return []
+    path, f = run.instrument.path, ts.focal_length_m
+    if 900.0 < ratio < 1100.0:
+        return [
+            f"the units of {path}: [telescope] focal_length_m = {f:g} looks like mm, not m (the pixel"
+            f" pitch, line period and scan rate imply {f_tdi:.4g} m); write it in metres"
+        ]
+    if 9e-4 < ratio < 1.1e-3:
+        return [
+            f"the units of {path}: [telescope] focal_length_m = {f:g} is 1000 times smaller than the"
+            f" {f_tdi:.4g} m its pixel pitch, line period and scan rate imply: km instead of m, or"
+            f" pixel_pitch_m = {ts.pixel_pitch_m:g} in mm"
+        ]
+    return [
+        f"the units of {path}: [telescope] focal_length_m = {f:g} m disagrees with the {f_tdi:.4g} m that"
+        " its pixel_pitch_m, line_period_s and [scan] rate_deg_s imply (TDI synchronism); check their units"
+    ]
+
+
+def identification_failed_message(run, geometry, res, cfg):
+    """The one-line error when star identification leaves too few transits: counts, the most likely
+    causes (units of the instrument file, the alignment prior) and the config key to change."""
+    sig = cfg.star_id_alignment_sigma_arcsec
+    reach = sig * cfg.star_id_search_sigmas
+    causes = _unit_hints(run, geometry)
+    causes.append(
+        f"the alignment prior: the true misalignment is beyond [star_id] alignment_sigma_arcsec = {sig:g}"
+        f' (× search_sigmas {cfg.star_id_search_sigmas:g} = {reach:g}" of search); raise'
+        " [star_id] alignment_sigma_arcsec in the calibration config (--config)"
+    )
+    causes.append("a catalog, epoch or orbit that is not the run's")
+    acq = res.acquisition
+    tried = (
+        ""
+        if acq is None
+        else f"; the wide acquisition ran and {'locked' if acq.acquired else 'found no lock'}"
+    )
+    counts = ", ".join(f"{k} {v}" for k, v in res.counts.items() if v) or "none"
+    return (
+        f"star identification failed: only {res.n_matched} of {res.n_in} telescope transit(s) identified"
+        f" (need {MIN_TRANSITS}; consensus support {res.consensus_support}, need {cfg.star_id_min_consensus}"
+        f"{tried}; rejected: {counts}); most likely causes: "
+        + "; ".join(f"({k}) {c}" for k, c in enumerate(causes, 1))
+    )
 
 
 def catalog_position_sigma_arcsec(run, mag, pm_known):
@@ -507,8 +638,8 @@ def stage_alignment(run, geometry, cluster, tr, cfg):
     """Stage 4-5: windows, the alignment routes, q_VT_p, q_SA; drift and time-tag summaries."""
     model = cluster.model
     q_nom = q_VA_nominal(run.instrument)
-    if len(tr) < 3:
-        raise InputError(f"only {len(tr)} identified transit(s): the alignment needs at least 3")
+    if len(tr) < MIN_TRANSITS:
+        raise InputError(f"only {len(tr)} identified transit(s): the alignment needs at least {MIN_TRANSITS}")
     wins, q_sm, n_unf, t_win = _window_stage(tr, model, cfg)
     errors = model.errors(tr.t_s)
     kw = {"weighting": "gls", "n_iter": cfg.alignment_n_iter, "errors": errors}
