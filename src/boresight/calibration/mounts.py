@@ -278,7 +278,15 @@ class ConsistentFusion:
 
 
 def mounts_without_inconsistent_samples(
-    q_TI, valid, q_TB_nominal, sigma_cross, sigma_roll, *, false_alarm, max_rounds=MAX_REJECTION_ROUNDS
+    q_TI,
+    valid,
+    q_TB_nominal,
+    sigma_cross,
+    sigma_roll,
+    *,
+    false_alarm,
+    max_rounds=MAX_REJECTION_ROUNDS,
+    before_round=None,
 ):
     """Solve the mounts and fuse; leave out the samples whose heads disagree, solve again until none is new.
 
@@ -296,6 +304,9 @@ def mounts_without_inconsistent_samples(
         False-alarm probability of the head-consistency test.
     max_rounds : int
         Cap on the rounds (docs/reliability.md §21).
+    before_round : callable, optional
+        ``before_round(valid, inconsistent)`` before each solve, e.g. to refuse samples whose heads
+        no longer overlap (it raises to stop).
 
     Returns
     -------
@@ -316,6 +327,8 @@ def mounts_without_inconsistent_samples(
     bad = np.zeros(vs.shape[-1], dtype=bool)
     converged, n_rounds, n_new = False, 0, 0
     for n_rounds in range(1, int(max_rounds) + 1):  # noqa: B007
+        if before_round is not None:
+            before_round(vs, bad)
         mounts = estimate_mounts_gridded(q_TI, vs, q_TB_nominal, sigma_cross, sigma_roll)
         fused = fuse_heads(q_TI, vs, mounts.q_TA, sigma_cross, sigma_roll)
         new = inconsistent_samples(fused, false_alarm)

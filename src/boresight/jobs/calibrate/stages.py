@@ -12,15 +12,9 @@ import numpy as np
 
 from ...attitude import compose, conj, dcm_from_quat
 from ...calibration.alignment import alignment_from_windows, head_rotations, q_SA_from, solve_alignment
-from ...calibration.cluster_model import (
-    FUSION_FALSE_ALARM,
-    cluster_attitude_model,
-    inconsistent_samples,
-    long_runs,
-    tracker_gaps,
-)
+from ...calibration.cluster_model import FUSION_FALSE_ALARM, cluster_attitude_model, long_runs, tracker_gaps
 from ...calibration.cluster_systematics import cluster_systematics
-from ...calibration.mounts import head_groups
+from ...calibration.mounts import head_groups, mounts_without_inconsistent_samples
 from ...calibration.time_tags import time_tag_sensitivity
 from ...calibration.windows import moving_windows, smooth_window_attitudes
 from ...constants import ARCSEC, DEG
@@ -58,9 +52,7 @@ def stage_cluster(run, cfg):
     """Stage 2: mounts, fusion (full and limited), the smoothed cluster attitude model."""
     from ...calibration import (
         boresight_from_quat,
-        estimate_mounts_gridded,
         fuse_boresights,
-        fuse_heads,
         resample_heads,
     )
 
@@ -120,17 +112,11 @@ def stage_cluster(run, cfg):
     # docs/reliability.md §13/16: a sample whose heads disagree beyond χ²(3(n − 1)) at FUSION_FALSE_ALARM (an
     # outlier the reader's spike test missed, e.g. next to a validity edge) is left out of the mount
     # solve and the fusion, and counted; the mounts are then solved again without it
-    vs = v[sel]
-    bad_fit = np.zeros(t.size, dtype=bool)
-    for _ in range(3):
-        _check_overlap(run, [heads[p] for p in sel], vs, v[sel], t, bad_fit)
-        mounts = estimate_mounts_gridded(q[sel], vs, q_TB, sc, sr)
-        fused = fuse_heads(q[sel], vs, mounts.q_TA, sc, sr)
-        new = inconsistent_samples(fused, FUSION_FALSE_ALARM)
-        if not new.any():
-            break
-        bad_fit |= new
-        vs = vs & ~bad_fit[None]
+    fit = mounts_without_inconsistent_samples(
+        q[sel], v[sel], q_TB, sc, sr, false_alarm=FUSION_FALSE_ALARM,
+        before_round=lambda vs, bad: _check_overlap(run, [heads[p] for p in sel], vs, v[sel], t, bad),
+    )  # fmt: skip
+    mounts, fused, vs, bad_fit = fit.mounts, fit.fused, fit.valid, fit.inconsistent
     u_I = boresight_from_quat(np.where(vs[..., None], q[sel], np.array([1.0, 0.0, 0.0, 0.0])))
     limited = fuse_boresights(u_I, boresight_from_quat(mounts.q_TA), sc, vs, condition_warn=None)
     window, order, gap = cfg.smoother_window, cfg.smoother_order, cfg.cluster_max_gap_s

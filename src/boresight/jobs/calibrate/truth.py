@@ -226,11 +226,13 @@ def independent_bounds(st, doc):
     Returns ``{estimate: {crlb_sigma_arcsec, sigma_over_crlb, configuration}}`` plus the per-head
     q_VT_p and the configurations' table (lever arm only; with drift; with the attitude known).
     """
-    from ...simulation import simulate
+    from ...simulation import load_scenario, simulate
     from ...simulation.fisher import alignment_crlb_from_truth
+    from ..simulate import scenario_points
 
     run_dir = pathlib.Path(st.run.run_dir)
-    sim = simulate(run_dir / "scenario.toml", int(doc["seed"]))
+    sc = load_scenario(run_dir / "scenario.toml")
+    sim = simulate(sc, int(doc["seed"]), points=scenario_points(sc))
     syst = st.cluster.summary["systematics"]
     tt = np.asarray(syst["time_tag_sigma_ms"], dtype=float) * 1e-3
     per_head = bool(np.any(tt > 0)) and syst["time_tag_common_sigma_ms"] == 0.0
