@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from boresight.attitude import compose, conj, rotate, rotvec_from_quat
+from boresight.attitude import compose, conj, dcm_from_quat, quat_from_rotvec, rotate, rotvec_from_quat
 from boresight.attitude.error_angles import tilt_and_twist
 from boresight.calibration.reconstruction import query_times, reconstruct_attitude
 from boresight.constants import ARCSEC
@@ -241,6 +241,50 @@ def test_alignment_covariance_adds_in_V_axes(runs):
     assert np.allclose(rec.cov_V - rec.cov_cluster_V, P_VA, rtol=0, atol=1e-24)
     assert rec.heads_used == tuple(run.ids)
     assert rec.accounting["in"] == rec.accounting["used"] + sum(rec.accounting["rejected"].values())
+
+
+def test_declared_slow_errors_and_time_tags_enter_through_the_actual_fusion(runs):
+    """Eq. (R2) against the reconstruction's own response: each head's data turned by a constant small
+    rotation about each of its axes, reconstructed again, the change of q_VI measured (R_p: T_p axes →
+    V axes). The declared covariance must equal Σ_p σ² R_p R_pᵀ; a head's time tag offset δt turns its
+    data by ω_T δt (ω_T = C_TA ω_A), so its term is σ_t² (R_p ω_T)(R_p ω_T)ᵀ."""
+    run = runs[3]
+    h = run.heads
+    t_q = np.array([20.0, 45.0, 80.0, 110.0])
+    step = 2.0 * ARCSEC
+
+    def rec(q_TI=None, **kw):
+        q = [x.q_TI for x in h] if q_TI is None else q_TI
+        return reconstruct_attitude(
+            [x.t_s for x in h], q, [x.use for x in h], run.q_TA, run.sc, run.sr, run.tr["q_VA"],
+            np.zeros((3, 3)), t_q, head_ids=run.ids, **kw,
+        )  # fmt: skip
+
+    base = rec()
+    omega_A = base.omega_VI_V @ dcm_from_quat(run.tr["q_VA"])  # C_AV ω_V, row-wise
+    slow = np.array([1.5, 0.7, 2.0][: len(h)]) * ARCSEC
+    tt = np.array([1.0, 3.0, 2.0][: len(h)]) * 1e-3
+    want_slow = np.zeros((t_q.size, 3, 3))
+    want_tt = np.zeros((t_q.size, 3, 3))
+    for p in range(len(h)):
+        R = np.empty((t_q.size, 3, 3))
+        for a in range(3):
+            e = np.zeros(3)
+            e[a] = step
+            q = [x.q_TI for x in h]
+            q[p] = compose(quat_from_rotvec(e), q[p])
+            R[:, :, a] = rotvec_from_quat(compose(rec(q_TI=q).q_VI, conj(base.q_VI))) / step
+        want_slow += slow[p] ** 2 * R @ np.swapaxes(R, 1, 2)
+        r = np.einsum("kab,bc,kc->ka", R, dcm_from_quat(run.q_TA[p]), omega_A)
+        want_tt += tt[p] ** 2 * r[:, :, None] * r[:, None, :]
+    for got, want in ((rec(slow_error_sigma=slow), want_slow), (rec(time_tag_sigma=tt), want_tt)):
+        scale = np.trace(want, axis1=1, axis2=2)[:, None, None]
+        assert np.all(np.abs(got.cov_systematic_V - want) <= 2e-3 * scale)
+    # the common time tag passes the fusion unchanged: (ω δt)(ω δt)ᵀ
+    full = rec(time_tag_common_sigma=1e-3)
+    w = full.omega_VI_V * 1e-3
+    assert np.allclose(full.cov_systematic_V, w[:, :, None] * w[:, None, :], rtol=1e-9, atol=0)
+    assert np.allclose(full.cov_V, full.cov_cluster_V + full.cov_systematic_V, rtol=0, atol=1e-24)
 
 
 def test_with_the_calibrated_corrections(tmp_path):

@@ -19,11 +19,22 @@ Covariance of each sample (``docs/conventions.md``: ``δv = rotvec(compose(q_tru
 axes). From ``C_VI = C_VA C_AI`` with small errors ``δva`` (q_VA, V axes) and ``δa`` (q_AI, A axes),
 ``δv = δva + C_VA δa``, so
 
-    Cov(δv) = P_VA + C_VA P_a(t) C_VAᵀ,      P_a(t) = Σ_j h_j(t)² P_j                     (R1)
+    Cov(δv) = P_VA + C_VA (P_a(t) + P_s(t)) C_VAᵀ,      P_a(t) = Σ_j h_j(t)² P_j             (R1)
 
 with ``h_j(t)`` the rows of the SG hat matrix (:mod:`boresight.calibration.attitude_errors`, Eq. (E1)
-there: cubic-Lagrange weights between the SG outputs). ``δva`` and ``δa`` are independent when the
-imaging pass is not the calibration pass.
+there: cubic-Lagrange weights between the SG outputs), and ``P_s`` the declared systematic errors of
+the heads at t through the fusion weights ``F_p = M⁻¹ W_p`` of the heads used there
+(:func:`~boresight.calibration.cluster_systematics.fusion_weights`):
+
+    P_s(t) = Σ_p F_p (σ_s,p² I + σ_t,p² ω ωᵀ) F_pᵀ + σ_t,c² ω ωᵀ                               (R2)
+
+σ_s,p the slow error of head p per axis (isotropic, so its T_p axes do not matter), σ_t,p its own
+time-tag σ and σ_t,c the common one (a common time tag passes the fusion unchanged: Σ_p F_p = I), ω
+the cluster rate in A axes. The slow errors are correlated over ~10³ s, far longer than the smoother
+window, so smoothing leaves their variance unchanged. ``δva`` and ``δa`` are taken independent: true
+for an imaging pass a few slow-error correlation times away from the calibration pass; inside the
+calibration pass itself the alignment has absorbed part of the same slow errors, and the σ is then
+conservative.
 
 Notes
 -----
@@ -35,8 +46,8 @@ Notes
   polynomial's extrapolation variance. They are flagged in :attr:`Reconstruction.extrapolated`.
 * Not in the covariance: the mount errors of the heads (the calibrated q_VA is relative to the A
   that those same mounts realise, so they cancel while the same heads are used, and do not when
-  a different subset is valid), slow tracker errors (thermo-elastic, field of view), time-tag
-  offsets and the error of ω (the rate has no covariance here; its error is measured in the tests).
+  a different subset is valid) and the error of ω (the rate has no covariance here; its error is
+  measured in the tests).
 """
 
 from dataclasses import dataclass
@@ -51,6 +62,7 @@ from ..smoothing import AttitudeSmoother
 from ..smoothing.segments import check_extrapolate, locate, segment_slices
 from .attitude_errors import SmoothedAttitudeErrors, local_hat, savgol_hat_rows
 from .cluster_model import FUSION_FALSE_ALARM, fuse_calibrated_heads
+from .cluster_systematics import fusion_weights
 
 __all__ = ["Reconstruction", "query_times", "reconstruct_attitude"]
 
@@ -70,7 +82,7 @@ class Reconstruction:
     cov_V : ndarray, shape (K, 3, 3)
         Covariance [rad²] of δv (V axes), Eq. (R1) of the module.
     cov_cluster_V : ndarray, shape (K, 3, 3)
-        Its cluster part ``C_VA P_a C_VAᵀ`` alone.
+        Its cluster white-noise part ``C_VA P_a C_VAᵀ`` alone.
     extrapolated : ndarray of bool, shape (K,)
         Samples outside the fused data (within ``extrapolate_s``).
     heads_used : tuple of int
@@ -84,6 +96,8 @@ class Reconstruction:
         naming the interval, the heads (index and name) and the cause.
     fusion_chi2_per_dof : float
         Σχ² / Σdof of the fusion (≈ 1 when the head noise and mounts are right).
+    cov_systematic_V : ndarray, shape (K, 3, 3)
+        The declared systematic part ``C_VA P_s C_VAᵀ`` of ``cov_V``, Eq. (R2).
     """
 
     t_s: np.ndarray
@@ -97,6 +111,7 @@ class Reconstruction:
     accounting: dict
     fusion_chi2_per_dof: float
     warnings: tuple = ()
+    cov_systematic_V: np.ndarray | None = None
 
     @property
     def sigma_arcsec(self):
@@ -163,6 +178,20 @@ def _cluster_cov(t, P, window, order, max_gap, tq, seg_of_query, slices, extrapo
     return out
 
 
+def _systematic_cov(F, omega_A, slow_sigma, tt_sigma, tt_common_sigma):
+    """P_s (K, 3, 3) of Eq. (R2) from the fusion weights F (H, K, 3, 3) and the rate ω (K, 3) [A axes]."""
+    H = F.shape[0]
+    slow = np.broadcast_to(as_float64(slow_sigma, "slow_error_sigma"), (H,))
+    tt = np.broadcast_to(as_float64(tt_sigma, "time_tag_sigma"), (H,))
+    common = float(tt_common_sigma)
+    if np.any(~(slow >= 0)) or np.any(~(tt >= 0)) or not common >= 0:
+        raise InputError("the declared slow-error and time-tag σ must be finite and >= 0")
+    oo = omega_A[:, :, None] * omega_A[:, None, :]
+    per_head = slow[:, None, None, None] ** 2 * np.eye(3) + tt[:, None, None, None] ** 2 * oo[None]
+    P = np.einsum("hkab,hkbc,hkdc->kad", F, per_head, F)
+    return P + common**2 * oo
+
+
 def reconstruct_attitude(
     t_heads,
     q_TI_heads,
@@ -182,6 +211,9 @@ def reconstruct_attitude(
     window=121,
     order=3,
     default_step_s=1.0,
+    slow_error_sigma=0.0,
+    time_tag_sigma=0.0,
+    time_tag_common_sigma=0.0,
 ):
     """Telescope attitude q_VI(t), rate ω_VI_V(t) and a 3x3 covariance per sample (module docstring).
 
@@ -212,6 +244,13 @@ def reconstruct_attitude(
         Head samples implying a faster turn [rad/s] are outliers (default 1°/s).
     window, order : int
         Savitzky-Golay window [samples, odd] and degree of the cluster smoother (the calibration's).
+    default_step_s : float
+        Grid step [s] when ``t_query`` is None.
+    slow_error_sigma, time_tag_sigma : float or array_like, shape (H,)
+        Declared 1σ per head of the slow errors [rad, per axis] and of the head's own time-tag
+        offset [s], Eq. (R2) (0: not declared).
+    time_tag_common_sigma : float
+        Declared 1σ [s] of a time-tag offset common to all heads.
 
     Returns
     -------
@@ -283,7 +322,14 @@ def reconstruct_attitude(
     P_a = _cluster_cov(tk, P, window, order, max_gap, tq, seg, slices, extrapolated)
     C_VA = dcm_from_quat(q_VA)
     cov_cluster = C_VA @ P_a @ C_VA.T
-    cov_V = cov_VA[None] + cov_cluster
+    nearest = np.clip(np.searchsorted(tk, tq), 0, tk.size - 1)  # the heads used at each query
+    used = fused.used[:, keep][:, nearest]
+    P_s = _systematic_cov(
+        fusion_weights(q_TA, used, sigma_cross, sigma_roll), omega_AI_A,
+        slow_error_sigma, time_tag_sigma, time_tag_common_sigma,
+    )  # fmt: skip
+    cov_systematic = C_VA @ P_s @ C_VA.T
+    cov_V = cov_VA[None] + cov_cluster + cov_systematic
     cov_V = 0.5 * (cov_V + np.swapaxes(cov_V, 1, 2))
     rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}
     rejected["heads_disagree"] = int(fh.inconsistent.sum())
@@ -300,6 +346,7 @@ def reconstruct_attitude(
         accounting={"in": int(t.size), "used": int(keep.sum()), "rejected": rejected},
         fusion_chi2_per_dof=float(np.nansum(fused.chi2) / max(1, int(np.sum(fused.dof)))),
         warnings=notes,
+        cov_systematic_V=cov_systematic,
     )
 
 

@@ -93,6 +93,19 @@ class ReconstructionOutcome:
     paths: tuple = ()
 
 
+def _declared_systematics(inst, specs):
+    """The heads' spec-sheet slow errors and time tags (``docs/formats.md``), read as calibrate reads them."""
+    ms = 1e-3
+    common = float(getattr(inst.cluster, "time_tag_common_sigma_ms", 0.0)) * ms
+    tt = np.array([float(getattr(h, "time_tag_sigma_ms", 0.0)) for h in specs]) * ms
+    return {
+        "slow_error_sigma": np.array([float(getattr(h, "slow_error_sigma_arcsec", 0.0)) for h in specs])
+        * ARCSEC,
+        "time_tag_sigma": np.sqrt(np.clip(tt**2 - common**2, 0.0, None)),
+        "time_tag_common_sigma": common,
+    }
+
+
 def read_calibration(report_dir):
     """q_VA, its covariance, ``{head index: q_TA}`` and the cluster settings of a report directory."""
     from ..io.apm import read_apm
@@ -312,6 +325,7 @@ def reconstruct_run(
         max_rate=settings["max_rate_deg_s"] * DEG,
         window=int(settings["smoother_window"]),
         order=int(settings["smoother_order"]),
+        **_declared_systematics(inst, specs),
     )
     epoch_text = st.header["epoch"]
     t_ref = epoch_text.rstrip("Z")

@@ -19,6 +19,7 @@ from .catalog_cut import CatalogCut, cut_cone, cut_strip, write_catalog_cut
 from .csv_catalog import load_csv, write_csv
 from .gaia_export import load_gaia_export
 from .gaia_repair import GaiaRepairResult, repair_gaia
+from .identified_motion import identified_position_uncertainty
 from .loaders import cache_dir, check_gaia_proper_motions, load_default_catalog, load_gaia, load_hipparcos
 from .propermotion import ProperMotionResult, jd_tdb_from_jyear, propagate
 from .query import chord_from_angle, cone, strip
@@ -42,6 +43,7 @@ __all__ = [
     "crossmatch_hipparcos",
     "cut_cone",
     "cut_strip",
+    "identified_position_uncertainty",
     "jd_tdb_from_jyear",
     "load_csv",
     "load_default_catalog",

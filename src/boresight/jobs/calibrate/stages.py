@@ -319,15 +319,22 @@ def stage_star_id(run, geometry, cluster, cfg):
     return res
 
 
-def catalog_position_sigma_arcsec(run, mag, pm_known):
-    """Per-star 1σ position error ["] of the catalog at the run epoch: σ_pm·Δt (and parallax) where the
-    catalog has no proper motion (:func:`boresight.sky.position_uncertainty`), 0 where it has one."""
-    from ...sky import position_uncertainty
+def catalog_position_sigma_arcsec(run, res, rows, cfg):
+    """Per-star 1σ position error ["] of the catalog at the run epoch, for the transits ``rows`` that
+    the identification ``res`` matched: the error of a star that passed the identification gate where
+    the catalog has no proper motion (:func:`boresight.sky.identified_position_uncertainty`,
+    ``docs/accuracy.md``), 0 where it has one."""
+    from ...sky import identified_position_uncertainty
 
+    idx = res.catalog_index[rows]
     epoch_jyear = 2000.0 + (run.epoch.jd1 + run.epoch.jd2 - 2451545.0) / 365.25
     dt = epoch_jyear - run.catalog.epoch_jyear
-    sig = position_uncertainty(np.asarray(mag, dtype=np.float64), dt, band=run.catalog.mag_band or "Gaia G")
-    return np.where(np.asarray(pm_known, dtype=bool), 0.0, sig)
+    gate_sigma = np.sqrt(0.5 * np.trace(res.cov_V[rows], axis1=-2, axis2=-1)) / ARCSEC
+    gate_chi2 = -2.0 * np.log1p(-cfg.star_id_gate_probability)
+    sig = identified_position_uncertainty(
+        run.catalog.mag[idx], dt, gate_sigma, gate_chi2, band=run.catalog.mag_band or "Gaia G"
+    )
+    return np.where(np.asarray(run.catalog.pm_known[idx], dtype=bool), 0.0, sig)
 
 
 def matched_transits(run, geometry, res, cfg):
@@ -341,8 +348,7 @@ def matched_transits(run, geometry, res, cfg):
     mag_s = np.where(np.isfinite(mag), mag, geometry.magnitude_limit)
     sigma = geometry.noise.sigma_rad(mag_s)
     if cfg.catalog_epoch_uncertainty:  # the star's position error adds to its centroid error
-        idx = res.catalog_index[m]
-        cat = catalog_position_sigma_arcsec(run, run.catalog.mag[idx], run.catalog.pm_known[idx]) * ARCSEC
+        cat = catalog_position_sigma_arcsec(run, res, m, cfg) * ARCSEC
         sigma = np.hypot(sigma, cat)
     return MatchedTransits(
         t_s=tel.t_s[m],

@@ -242,11 +242,9 @@ def independent_bounds(st, doc):
         from .stages import catalog_position_sigma_arcsec
 
         # one value for all transits (the bound takes a scalar or one per written registration): the
-        # RMS of the per-star σ the calibration used
-        mag = np.asarray(sim.registrations.magnitude)[np.asarray(sim.telescope_keep, dtype=bool)]
-        cat = float(
-            np.sqrt(np.mean(catalog_position_sigma_arcsec(st.run, mag, np.zeros(mag.size, bool)) ** 2))
-        )
+        # RMS of the per-star σ the calibration used for the stars it identified
+        sig = catalog_position_sigma_arcsec(st.run, st.star_id, st.matched_rows, st.config)
+        cat = float(np.sqrt(np.mean(sig**2))) if sig.size else 0.0
     bound = alignment_crlb_from_truth(
         sim,
         time_tag_sigma_s=tt_sigma,
