@@ -99,7 +99,9 @@ def error_budget(rec, cov_VA, err):
 
     out = {}
     out["roll"], out["tilt"] = roll_tilt(rec.cov_V)
-    out["cluster_roll"], out["cluster_tilt"] = roll_tilt(rec.cov_cluster_V)
+    sys_ = np.zeros_like(rec.cov_cluster_V) if rec.cov_systematic_V is None else rec.cov_systematic_V
+    out["cluster_roll"], out["cluster_tilt"] = roll_tilt(rec.cov_cluster_V + sys_)
+    out["systematic_roll"], out["systematic_tilt"] = roll_tilt(sys_)
     out["alignment_roll"], out["alignment_tilt"] = (float(x) for x in roll_tilt(np.asarray(cov_VA)))
     if err is not None:
         out["err_roll"], out["err_tilt"] = np.abs(err[:, 0]), np.hypot(err[:, 1], err[:, 2])
@@ -147,6 +149,8 @@ def report_body(
             "sigma_tilt_arcsec": _stats(budget["tilt"]),
             "sigma_roll_trackers_arcsec": _stats(budget["cluster_roll"]),
             "sigma_tilt_trackers_arcsec": _stats(budget["cluster_tilt"]),
+            "sigma_roll_tracker_systematics_arcsec": _stats(budget["systematic_roll"]),
+            "sigma_tilt_tracker_systematics_arcsec": _stats(budget["systematic_tilt"]),
             "sigma_roll_alignment_arcsec": budget["alignment_roll"],
             "sigma_tilt_alignment_arcsec": budget["alignment_tilt"],
         },
