@@ -369,7 +369,6 @@ def stage_star_id(run, geometry, cluster, cfg):
     return res
 
 
-<<<<<<< HEAD
 MIN_TRANSITS = 3
 """Fewest identified transits the alignment solves with."""
 
@@ -437,18 +436,12 @@ def identification_failed_message(run, geometry, res, cfg):
     )
 
 
-def catalog_position_sigma_arcsec(run, mag, pm_known):
-    """Per-star 1σ position error ["] of the catalog at the run epoch: σ_pm·Δt (and parallax) where the
-    catalog has no proper motion (:func:`boresight.sky.position_uncertainty`), 0 where it has one."""
-    from ...sky import position_uncertainty
-=======
 def catalog_position_sigma_arcsec(run, res, rows, cfg):
     """Per-star 1σ position error ["] of the catalog at the run epoch, for the transits ``rows`` that
     the identification ``res`` matched: the error of a star that passed the identification gate where
     the catalog has no proper motion (:func:`boresight.sky.identified_position_uncertainty`,
     ``docs/accuracy.md``), 0 where it has one."""
     from ...sky import identified_position_uncertainty
->>>>>>> honest2
 
     idx = res.catalog_index[rows]
     epoch_jyear = 2000.0 + (run.epoch.jd1 + run.epoch.jd2 - 2451545.0) / 365.25
