@@ -2,7 +2,7 @@
 
 Each seed: simulate paper-earth-polygon without its warm-vs-cold alignment shift (so that the
 calibrated cold q_VA is the truth of the later pass), calibrate on the ACAC scan, reconstruct q_VI
-over the whole tracker stretch of the Earth-observation pass (3770-3830 s, its 10-s edges included)
+over the whole tracker stretch of the Earth-observation pass (3770-3829.5 s, its 10-s edges included)
 and compare with truth.json. Errors are recomputed here with scipy only.
 
     python studies/reconstruct_audit.py --seeds 1-40 --out DIR [--workers 2]
@@ -46,7 +46,7 @@ def one(seed, out):
         simulate_to_dir(parse_scenario(SCENARIO_TEXT), d / "run", seed=seed)
         (d / "cfg.toml").write_text(CONFIG)
         calibrate_run(d / "run", d / "cal", config=d / "cfg.toml")
-        rec = reconstruct_run(d / "run", d / "cal", start_s=3770.0, stop_s=3830.0, step_s=0.5,
+        rec = reconstruct_run(d / "run", d / "cal", d / "rec.aem", start_s=3770.0, stop_s=3829.5, step_s=0.5,
                               report_dir=d / "rec", figures=False)  # fmt: skip
     r = rec.reconstruction
     truth = json.loads((d / "run" / "truth.json").read_text())
