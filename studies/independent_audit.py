@@ -426,6 +426,11 @@ def main():
     ap.add_argument("--check-truth", action="store_true", help="also calibrate with truth_path and compare")
     ap.add_argument("--summarize", metavar="DIR")
     ap.add_argument("--deadline-utc", default=None, help="HH:MM: submit no new run after this UTC time")
+    ap.add_argument(
+        "--config-extra",
+        default="",
+        help='calibration config TOML appended, e.g. "[cluster]\\nheads = [0, 1]"',
+    )
     a = ap.parse_args()
     if a.summarize:
         summarize(a.summarize, pathlib.Path(a.summarize) / "summary.txt")
@@ -434,7 +439,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     work = out / "work"
     work.mkdir(exist_ok=True)
-    (work / "cfg.toml").write_text(CFG)
+    (work / "cfg.toml").write_text(CFG + a.config_extra.replace("\\n", "\n") + "\n")
     seeds = parse_seeds(a.seeds)
     done = set()
     jl = out / "runs.jsonl"
