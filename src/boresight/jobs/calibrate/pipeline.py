@@ -46,8 +46,8 @@ import time
 from ...errors import InputError
 from ..inputs import CalibrationInputs, load_run, run_data
 from .config import CalibrationConfig, read_config
-from .report import result_body, write_report
-from .results import CalibrationOutcome, StageResults
+from .report import outcome, result_body, write_report
+from .results import StageResults
 from .stages import (
     matched_transits,
     nominal_geometry,
@@ -156,32 +156,7 @@ def _check_transits_inside(run, cluster):
 
 def _outcome(st):
     """The :class:`CalibrationOutcome` of the stages when no report is written (nothing touches the disk)."""
-    body = result_body(st, None)
-    est = st.estimates
-    return CalibrationOutcome(
-        run_dir=str(st.run.run_dir),
-        report_dir="",
-        q_VA=est["direct"] if st.config.alignment_report == "direct" else est["windows"],
-        q_VA_direct=est["direct"],
-        q_VA_windows=est["windows"],
-        q_VA_positions_only=est["positions_only"],
-        q_VA_limited=est["limited"],
-        drift=dict(st.drift_info),
-        q_SA=est["q_SA"],
-        q_TA=st.q_TA,
-        q_VT=st.head_rotations,
-        heads_used=st.cluster.used,
-        heads_excluded=st.cluster.excluded,
-        accounting=body["accounting"],
-        star_id=body["star_id"],
-        windows=dict(st.windows_info),
-        cluster=body["cluster"],
-        warnings=tuple(st.warnings),
-        truth=None,
-        paths=(),
-        timings_s=dict(st.timings_s),
-        sensitivity=st.sensitivity,
-    )
+    return outcome(st, result_body(st, None))
 
 
 def calibrate(

@@ -557,15 +557,22 @@ def _write_report_files(st, report_dir, *, truth_path=None):
             )
         )
     )
+    return outcome(st, body, report_dir=out, truth=truth, paths=paths)
+
+
+def outcome(st, body, *, report_dir="", truth=None, paths=()):
+    """The :class:`CalibrationOutcome` of the stages and their result body (one constructor for both
+    entries: with a report directory written, or from arrays with nothing written)."""
+    est = st.estimates
     return CalibrationOutcome(
         run_dir=str(st.run.run_dir),
-        report_dir=str(out),
+        report_dir=str(report_dir),
         q_VA=est["direct"] if st.config.alignment_report == "direct" else est["windows"],
         q_VA_direct=est["direct"],
         q_VA_windows=est["windows"],
         q_VA_positions_only=est["positions_only"],
         q_VA_limited=est["limited"],
-        drift=dict(di),
+        drift=dict(st.drift_info),
         q_SA=est["q_SA"],
         q_TA=st.q_TA,
         q_VT=st.head_rotations,
