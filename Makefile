@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.boresight-installed
 PYTEST_ARGS ?=
 
-.PHONY: install demo test test-fast bench accuracy lint format clean
+.PHONY: install demo test test-fast test-campaigns bench accuracy lint format clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,13 +18,18 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/boresight demo
 
-# The whole suite, slow acceptance tests included (CI runs exactly this).
+# The whole suite, slow acceptance tests included, the multi-seed campaigns left to
+# test-campaigns (CI runs exactly this).
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n 2 -m "not campaign" $(PYTEST_ARGS)
 
-# Everything but the tests marked slow.
+# The multi-seed acceptance campaigns alone (tens of minutes on 2 cores; their numbers are in docs/).
+test-campaigns: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -m campaign $(PYTEST_ARGS)
+
+# Everything but the tests marked slow or campaign.
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -n 2 -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n 2 -m "not slow and not campaign" $(PYTEST_ARGS)
 
 # Full-pipeline Monte Carlo of the reference scenario (docs/accuracy.md; ~20 min on 2 cores).
 accuracy: $(STAMP)

@@ -114,11 +114,11 @@ ANGLES_ARCSEC = (1800.0, 3600.0, 7200.0)
 SEEDS = range(1000, 1020)
 
 
-@pytest.mark.slow
-def test_first_light_acceptance(tmp_path, capsys):
-    """20 seeds (20 strips of sky), the nominal mount 0.5°/1°/2° off about s1/s2/s3 in turn (every case
-    on ≥ 2 seeds): each acquired with 0 wrong stars, the same identifications and the same q_VA (to
-    0.1σ) as the run with its true nominal; the same runs with the catalog turned by 5° are not acquired."""
+def _first_light(tmp_path, seeds, cases, decoy_every):
+    """Each seed's strip with the nominal mount off by its case (angle, axis): acquired with 0 wrong
+    stars, the same identifications and the same q_VA (to 0.1σ) as the run with its true nominal;
+    every ``decoy_every``-th run with the catalog turned by 5° is not acquired. Returns the rows and
+    the decoys."""
     from tests.calibration._acquisition_runs import (
         calibrate,
         misidentified,
@@ -130,10 +130,9 @@ def test_first_light_acceptance(tmp_path, capsys):
 
     from .acquisition_campaign import DAYS_PER_SEED, decoy
 
-    cases = [(a, x) for a in ANGLES_ARCSEC for x in (0, 1, 2)]
     rng = np.random.default_rng(3)
     rows, decoys = [], []
-    for k, seed in enumerate(SEEDS):
+    for k, seed in enumerate(seeds):
         angle, axis = cases[k % len(cases)]
         d = simulate(seed, tmp_path / f"run_{seed}", day=DAYS_PER_SEED * (seed % 100))
         widen_catalog(d)
@@ -150,12 +149,31 @@ def test_first_light_acceptance(tmp_path, capsys):
         rows.append(
             (seed, angle, axis, st.star_id.n_matched, a.support, a.support_min, st.timings_s["star_id"])
         )
-        if k % 4 == 0:
+        if k % decoy_every == 0:
             dec = decoy(seed, tmp_path, True, rng.normal(size=3))
             assert dec["acquisition_ran"], dec
             assert not dec["acquired"], dec
             assert dec["matched"] == 0, dec
             decoys.append(dec)
+    return rows, decoys
+
+
+@pytest.mark.slow
+def test_first_light_one_seed_per_angle(tmp_path):
+    """0.5° about s1, 1° about s2, 2° about s3 on three strips, and one decoy (the campaign below runs
+    every case on 20 strips)."""
+    cases = [(ANGLES_ARCSEC[0], 0), (ANGLES_ARCSEC[1], 1), (ANGLES_ARCSEC[2], 2)]
+    rows, decoys = _first_light(tmp_path, SEEDS[:3], cases, decoy_every=3)
+    assert len(rows) == 3
+    assert len(decoys) == 1
+
+
+@pytest.mark.campaign
+def test_first_light_acceptance(tmp_path, capsys):
+    """20 seeds (20 strips of sky), the nominal mount 0.5°/1°/2° off about s1/s2/s3 in turn (every case
+    on ≥ 2 seeds), the rules of :func:`_first_light`, a decoy every 4th seed."""
+    cases = [(a, x) for a in ANGLES_ARCSEC for x in (0, 1, 2)]
+    rows, decoys = _first_light(tmp_path, SEEDS, cases, decoy_every=4)
     with capsys.disabled():
         t = np.array([r[-1] for r in rows])
         print(

@@ -19,9 +19,9 @@ report directory (``alignment.apm``: the cold q_VA with its covariance and each 
 and writes the report directory ``OUT_DIR``: ``figures/`` (the reference points' residuals with the
 cold and the warm alignment over time, warm minus cold per axis with its σ), ``result.json`` (format
 ``boresight-refine`` under the report convention header, :mod:`boresight.io.report`),
-``alignment.apm`` with the warm q_VA (covariance in the ``boresight:`` comments) and the
-calibration's q_TA blocks unchanged, so that ``boresight reconstruct RUN_DIR --calibration OUT_DIR``
-restores the attitude with the warm alignment, and ``index.html`` (the report page of
+``alignment.apm`` with the warm q_VA (covariance in the ``boresight:`` comments) and its companion
+``alignment.acm`` with the warm q_VA and the calibration's q_TA unchanged, so that ``boresight
+reconstruct RUN_DIR --calibration OUT_DIR`` restores the attitude with the warm alignment, and ``index.html`` (the report page of
 :func:`boresight.io.report.write_index_html`). All atomically, numbers exact; no clock is read
 (``creation_date`` defaults to the run epoch).
 
@@ -310,6 +310,7 @@ def refine_run(
     from ..attitude import canonical
     from ..calibration.ground_resection import ground_resection, ground_transits
     from ..frames.eop import EarthOrientation
+    from ..io.acm import write_acm
     from ..io.apm import ApmQuaternion, AttitudeParameterMessage, read_apm, write_apm
     from ..io.ground_files import read_ground_points, read_ground_transits
     from ..io.report import ReportHeader, write_result_json
@@ -445,19 +446,27 @@ def refine_run(
     ]  # fmt: skip
     rot += [r for r in cold_apm.rotations if r.frame.startswith("T") and r.relative_to == "A"]
     ep = inst.epoch.iso(9).rstrip("Z")
+    cd = creation_date or ep.split(".")[0]
+    # as calibrate's: a one-attitude APM (q_VA) naming the ACM that holds every fixed rotation, so
+    # that CCSDS tools (one attitude per APM) and `boresight reconstruct` both read it
     msg = AttitudeParameterMessage(
         epoch=ep,
         time_system=inst.time_scale,
-        creation_date=creation_date or ep.split(".")[0],
-        rotations=tuple(rot),
-        comments=("boresight refine: warm q_VA from a polygon pass; head mounts from the calibration",),
+        creation_date=cd,
+        rotations=(rot[0],),
+        comments=("boresight refine: warm q_VA from a polygon pass; the head mounts in the companion ACM",),
+        companion_acm="alignment.acm",
     )
     with atomic_directory(out, marker="result.json") as build:  # the complete old or new directory
         figs = _figures(build.path / "figures", tr, model, q_VA_cold, warm.q_VA, d) if figures else []
         body["figures"] = [p for _, p in figs]
         write_result_json(build.path / "result.json", body, header=header)
+        write_acm(
+            build.path / "alignment.acm", rot, epoch=ep, time_system=inst.time_scale, creation_date=cd,
+            comments=("boresight refine: warm q_VA; head mounts from the calibration",),
+        )  # fmt: skip
         write_apm(build.path / "alignment.apm", msg)
         _page(build.path, header, body, figs)
     paths = [str(out / p) for p in body["figures"]]
-    paths += [str(out / name) for name in ("result.json", "alignment.apm", "index.html")]
+    paths += [str(out / name) for name in ("result.json", "alignment.acm", "alignment.apm", "index.html")]
     return RefineOutcome(res, q_VA_cold, cov_cold, body, tuple(paths))
