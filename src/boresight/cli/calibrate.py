@@ -34,6 +34,12 @@ def add_arguments(p):
         action="store_true",
         help="refuse a telemetry file with any bad record (default: reject the record, counted)",
     )
+    p.add_argument(
+        "--telemetry-map",
+        metavar="FILE",
+        help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
+        "when present; docs/flight-data.md)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -46,6 +52,7 @@ def run(args):
         truth_path=args.truth,
         progress=progress_printer(args.quiet, "calibrate"),
         strict=args.strict,
+        telemetry_map=args.telemetry_map,
     )
     print(format_summary(outcome))
     print(f"\nwrote {len(outcome.paths)} files to {args.output}")

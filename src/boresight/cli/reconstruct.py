@@ -47,6 +47,12 @@ def add_arguments(p):
         "--truth", metavar="FILE", help="truth.json of a simulated run: report the error against it"
     )
     p.add_argument(
+        "--telemetry-map",
+        metavar="FILE",
+        help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
+        "when present; docs/flight-data.md)",
+    )
+    p.add_argument(
         "--eop",
         metavar="FILE",
         help="IERS Earth orientation (finals2000A or EOP 14/20 C04) recorded in the report for "
@@ -78,6 +84,7 @@ def run(args):
         report_dir=args.report,
         truth_path=args.truth,
         eop=args.eop,
+        telemetry_map=args.telemetry_map,
     )
     rec = out.reconstruction
     sig = np.median(rec.sigma_arcsec, axis=0)

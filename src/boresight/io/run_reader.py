@@ -32,10 +32,11 @@ from ..sky import load_csv
 from ._telemetry_common import StreamAccounting
 from .instrument_reader import InstrumentDescription, read_instrument
 from .run_orbit import read_run_orbit
-from .star_tracker_reader import StarTrackerData, read_star_trackers
-from .telescope_reader import TelescopeData, read_telescope_stars
+from .star_tracker_reader import StarTrackerData, read_star_trackers, read_star_trackers_mapped
+from .telemetry_map import MAP_FILE, read_telemetry_map
+from .telescope_reader import TelescopeData, read_telescope_stars, read_telescope_stars_mapped
 
-__all__ = ["RUN_INPUTS", "RunData", "read_run"]
+__all__ = ["RUN_INPUTS", "RunData", "read_run", "read_run_star_trackers", "run_telemetry_map"]
 
 RUN_INPUTS = (
     "instrument.toml",
@@ -66,6 +67,8 @@ class RunData:
     accounting : Mapping[str, StreamAccounting]
         ``star_trackers`` (all heads), ``star_trackers[p]`` per head, ``telescope_stars``, ``orbit``,
         ``catalog``.
+    telemetry_map : str or None
+        The mapping file the telemetry was read with (``docs/flight-data.md``), or None.
     """
 
     run_dir: str
@@ -77,6 +80,7 @@ class RunData:
     catalog: object
     catalog_path: str
     accounting: MappingProxyType
+    telemetry_map: str | None = None
 
     @property
     def epoch(self):
@@ -109,7 +113,36 @@ def _same_epoch(data, inst, what):
         )
 
 
-def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=None, strict=True, eop=None):
+def run_telemetry_map(run_dir, telemetry_map=None):
+    """The :class:`~boresight.io.telemetry_map.TelemetryMap` of a run: ``telemetry_map`` (a path) when
+    given, else ``RUN_DIR/telemetry.toml`` when present, else None (the run-directory formats)."""
+    run = pathlib.Path(run_dir)
+    if telemetry_map is None:
+        if path_kind(run / MAP_FILE) == "missing":
+            return None
+        telemetry_map = run / MAP_FILE
+    return read_telemetry_map(_need(pathlib.Path(telemetry_map)), run)
+
+
+def read_run_star_trackers(run_dir, inst, tmap=None, **kw):
+    """The star-tracker stream of a run: ``star_trackers.csv``, or as the mapping ``tmap`` says."""
+    run = pathlib.Path(run_dir)
+    if tmap is not None and tmap.star_trackers is not None:
+        return read_star_trackers_mapped(tmap.star_trackers, inst, **kw)
+    return read_star_trackers(_need(run / "star_trackers.csv"), instrument=inst, **kw)
+
+
+def read_run(
+    run_dir,
+    *,
+    sort=False,
+    dedupe=False,
+    outlier_sigma=8.0,
+    max_gap_s=None,
+    strict=True,
+    eop=None,
+    telemetry_map=None,
+):
     """Read, validate and account a run directory (module docstring).
 
     Parameters
@@ -124,6 +157,10 @@ def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=
     eop : EarthOrientation, optional
         Earth orientation for an ``orbit.sp3`` (ITRS → GCRS) or an ``orbit.tle`` (UT1 − UTC); default
         zero (:mod:`boresight.io.run_orbit`).
+    telemetry_map : path-like, optional
+        A telemetry mapping file (``docs/flight-data.md``); default ``RUN_DIR/telemetry.toml`` when
+        present. The streams it names are read in their layout and converted (counted in each
+        stream's ``repaired``); the others in the formats of ``docs/formats.md``.
 
     Returns
     -------
@@ -138,11 +175,13 @@ def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=
     if not run.is_dir():
         raise ParseError("not a run directory", path=run)
     inst = read_instrument(_need(run / "instrument.toml"))
-    st = read_star_trackers(
-        _need(run / "star_trackers.csv"),
+    tmap = run_telemetry_map(run, telemetry_map)
+    st = read_run_star_trackers(
+        run,
+        inst,
+        tmap,
         sort=sort,
         dedupe=dedupe,
-        instrument=inst,
         outlier_sigma=outlier_sigma,
         max_gap_s=max_gap_s,
         strict=strict,
@@ -156,14 +195,17 @@ def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=
                 path=st.path,
                 field="tracker",
             )
-    tel = read_telescope_stars(
-        _need(run / "telescope_stars.csv"),
-        sort=sort,
-        dedupe=dedupe,
-        chip_columns=inst.telescope.chip_columns,
-        tdi_stages=inst.telescope.tdi_stages,
-        strict=strict,
-    )
+    tel_kw = {
+        "sort": sort,
+        "dedupe": dedupe,
+        "chip_columns": inst.telescope.chip_columns,
+        "tdi_stages": inst.telescope.tdi_stages,
+        "strict": strict,
+    }
+    if tmap is not None and tmap.telescope_stars is not None:
+        tel = read_telescope_stars_mapped(tmap.telescope_stars, inst.epoch, **tel_kw)
+    else:
+        tel = read_telescope_stars(_need(run / "telescope_stars.csv"), **tel_kw)
     _same_epoch(tel, inst, "telescope")
     orbit, orbit_path = read_run_orbit(
         run,
@@ -174,7 +216,7 @@ def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=
     )
     cat_path = _need(run / "catalog.csv")
     catalog = load_csv(cat_path)
-    if catalog.mag_band and catalog.mag_band != tel.mag_band:
+    if catalog.mag_band and tel.mag_band and catalog.mag_band != tel.mag_band:
         raise ParseError(
             f"catalog magnitude band {catalog.mag_band!r} differs from the telescope's {tel.mag_band!r} "
             f"({tel.path})",
@@ -198,4 +240,5 @@ def read_run(run_dir, *, sort=False, dedupe=False, outlier_sigma=8.0, max_gap_s=
         catalog=catalog,
         catalog_path=str(cat_path),
         accounting=MappingProxyType(acc),
+        telemetry_map=None if tmap is None else tmap.path,
     )

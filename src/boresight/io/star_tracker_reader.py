@@ -56,7 +56,7 @@ import numpy as np
 
 from ..attitude import compose, conj, quat_from_rotvec, rotvec_from_quat
 from ..constants import ARCSEC
-from ..errors import InputError
+from ..errors import InputError, ParseError
 from ..frames._parsing import check_columns
 from ..frames.time import Epoch
 from ._lexing import stream_table
@@ -70,6 +70,7 @@ from ._telemetry_common import (
     frozen_array,
     order_and_dupes,
 )
+from .mapped_csv import TimeReference, check_mapped_records, mapped_time, read_mapped_table
 from .telemetry import (
     QUATERNION_CONVENTION,
     STAR_TRACKER_COLUMNS,
@@ -87,6 +88,7 @@ __all__ = [
     "HeadData",
     "StarTrackerData",
     "read_star_trackers",
+    "read_star_trackers_mapped",
 ]
 
 ST_FRAMES = "T = star-tracker head frame (boresight = first axis), I = GCRS axes"
@@ -108,6 +110,8 @@ HEAD_REASONS = (
 HEAD_REPAIRS = ("renormalized", "sign_flip", "out_of_order")
 """Counted repairs of kept star-tracker records."""
 _ALL_BITS = sum(STAR_TRACKER_FLAGS)
+_INVALID_BIT = 16
+"""Internal flag of a mapped file's invalid record without flags (``valid`` column only): ``invalid``."""
 _FLAGS_DECL = "bitmask " + " ".join(f"{k}={v}" for k, v in STAR_TRACKER_FLAGS.items()) + "; 0 = valid"
 _ST_KEYS = (
     "format",
@@ -296,9 +300,9 @@ def _spike_outliers(t, q, sigma, threshold, max_gap_s, max_rounds=50):
     return out
 
 
-def _excluded(t, flags, outlier, max_gap_s):
+def _excluded(t, flags, outlier, max_gap_s, flag_order=FLAG_ORDER):
     out = []
-    for bit, reason in FLAG_ORDER:
+    for bit, reason in flag_order:
         for a, b in zip(*_runs(flags & bit != 0), strict=True):
             out.append(ExcludedInterval(reason, float(t[a]), float(t[b]), int(b - a + 1)))
     for a, b in zip(*_runs(outlier), strict=True):
@@ -313,7 +317,7 @@ def _excluded(t, flags, outlier, max_gap_s):
 def _head_data(
     path, lines, index, name, rows, t, q_raw, q, valid, flags, renorm, line_no, opts, noise, defects
 ):
-    sort, dedupe, outlier_sigma, max_gap_s = opts
+    sort, dedupe, outlier_sigma, max_gap_s, flag_order, conversions = opts
     tr, qr = t[rows], q_raw[rows]
 
     def same(i, j):
@@ -349,7 +353,7 @@ def _head_data(
     rejected.update(defects)
     rejected["duplicate"], rejected["duplicate_conflict"] = n_dup, n_conf
     left = np.ones(th.size, bool)
-    for bit, reason in FLAG_ORDER:
+    for bit, reason in flag_order:
         m = left & (fh & bit != 0)
         rejected[reason] = int(m.sum())
         left &= ~m
@@ -361,6 +365,7 @@ def _head_data(
         "out_of_order": n_reord,
     }
     n_in = int(rows.size) + sum(defects.values())
+    repaired.update(dict.fromkeys(conversions, n_in))  # every record of the file was converted
     acc = StreamAccounting(f"star_trackers[{index}]", n_in, int(use.sum()), rejected, repaired)
     return HeadData(
         index=index,
@@ -374,8 +379,164 @@ def _head_data(
         negated=frozen_array(s < 0),
         renormalized=frozen_array(renorm[sel]),
         line=frozen_array(line_no[sel]),
-        excluded=_excluded(th, fh, outlier, gap),
+        excluded=_excluded(th, fh, outlier, gap, flag_order),
         accounting=acc,
+    )
+
+
+@dataclass
+class _Records:
+    """One file's records before the record-level checks (what a loader gives :func:`_validate`)."""
+
+    path: pathlib.Path
+    lines: object
+    header: object
+    declared: dict | None
+    t: np.ndarray
+    q_raw: np.ndarray
+    trk: np.ndarray
+    valid_i: np.ndarray
+    flags: np.ndarray
+    line_no: np.ndarray
+    bad_time: np.ndarray | None = None
+    invalid_bit: bool = False
+    conversions: tuple = ()
+    only_head: int | None = None
+
+
+def _validate(rec, instrument, opts, strict):
+    """The record-level checks, the heads and their accounting of one file (module docstring).
+
+    Returns ``(heads, n_unknown, n_file_order_breaks)``.
+    """
+    path, lines, line_no, t, q_raw = rec.path, rec.lines, rec.line_no, rec.t, rec.q_raw
+    trk, valid_i, flags, declared = rec.trk, rec.valid_i, rec.flags, rec.declared
+    bad = RecordDefects(path, lines, line_no, t, RECORD_REASONS, strict=strict)
+    if rec.bad_time is not None:
+        bad.check(
+            rec.bad_time, "bad_time", "t_s", "invalid date-time (a field out of range)", with_time=False
+        )
+    bad.check(
+        ~(np.abs(t) <= MAX_T_S),
+        "bad_time",
+        "t_s",
+        f"time tag out of range (|t_s| <= {MAX_T_S:g})",
+        with_time=False,
+    )
+    bad_q = ~np.isfinite(q_raw)
+    if np.any(bad_q & bad.ok[:, None]):
+        j = int(np.argwhere(bad_q & bad.ok[:, None])[0, 1])
+        bad.check(np.any(bad_q, axis=1), "bad_quaternion", f"q{j}", "non-finite quaternion component")
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = np.sqrt(np.einsum("ij,ij->i", q_raw, q_raw))
+    bad.check(norm == 0.0, "bad_quaternion", "q0", "zero-norm quaternion")
+    off = np.abs(norm - 1.0)
+    far = ~(off <= 1e-3) & bad.ok
+    if np.any(far):
+        i = first_index(far)
+        bad.check(
+            far,
+            "bad_norm",
+            "q0",
+            f"quaternion norm {float(norm[i])!r} differs from 1 by more than 1e-3 "
+            "(a units or format bug: expected unit q_TI, scalar first)",
+        )
+    renorm = off > 1e-6
+    del off
+    q = q_raw
+    if np.any(renorm):  # a copy only when some record is repaired (bounded memory)
+        q = q_raw.copy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            q[renorm] /= norm[renorm, None]
+    bad.check(valid_i > 1, "bad_flags", "valid", "expected valid = 0 or 1")
+    allowed_bits = _ALL_BITS | (_INVALID_BIT if rec.invalid_bit else 0)
+    bad.check(
+        flags & ~allowed_bits != 0, "bad_flags", "flags", f"unknown flag bits (declared: {_FLAGS_DECL})"
+    )
+    valid = valid_i == 1
+    bad.check(valid != (flags == 0), "bad_flags", "valid", "valid must be 1 exactly when flags = 0")
+    names = dict(declared or {})
+    heads_known = None
+    if instrument is not None:
+        heads_known = {h.index: h for h in instrument.star_trackers}
+        for idx, nm in names.items():
+            if idx not in heads_known or heads_known[idx].name != nm:
+                want = heads_known[idx].name if idx in heads_known else "no such head"
+                raise rec.header.error("trackers", f"head {idx}={nm} does not match the instrument ({want})")
+        names = {i: h.name for i, h in heads_known.items()}
+    allowed = heads_known if heads_known is not None else declared
+    if allowed is not None and rec.only_head is None:
+        src = "the instrument" if heads_known is not None else "the header line '# trackers'"
+        bad.check(
+            ~np.isin(trk, list(allowed)),
+            "unknown_head",
+            "tracker",
+            f"head index not declared in {src}: {sorted(allowed)}",
+        )
+    unknown = bad.code == RECORD_REASONS.index("unknown_head") + 1
+    if rec.only_head is None:
+        indices = sorted(set(names) | set(np.unique(trk[~unknown]).tolist()))
+    else:
+        indices = [rec.only_head]
+    flag_order = FLAG_ORDER + (((_INVALID_BIT, "invalid"),) if rec.invalid_bit else ())
+    heads = []
+    for idx in indices:
+        rows = np.flatnonzero((trk == idx) & bad.ok)
+        defects = bad.counts(np.flatnonzero((trk == idx) & ~bad.ok & ~unknown))
+        del defects["unknown_head"]
+        noise = None
+        if heads_known is not None:
+            h = heads_known[idx]
+            noise = (h.sigma_cross_arcsec, h.sigma_roll_arcsec, h.rate_hz)
+        heads.append(
+            _head_data(
+                path,
+                lines,
+                idx,
+                names.get(idx),
+                rows,
+                t,
+                q_raw,
+                q,
+                valid,
+                flags,
+                renorm,
+                line_no,
+                (*opts, flag_order, rec.conversions),
+                noise,
+                defects,
+            )
+        )
+    # the file is written sorted by (t_s, tracker): its descents (e.g. swapped records of two heads,
+    # harmless per head) are counted for the stream
+    key_desc = (np.diff(t) < 0) | ((np.diff(t) == 0) & (np.diff(trk) < 0))
+    return heads, int(np.count_nonzero(unknown)), int(np.count_nonzero(key_desc))
+
+
+def _assemble(path, epoch, header, header_lines, heads, n_unknown, n_breaks):
+    total = StreamAccounting.total("star_trackers", [h.accounting for h in heads])
+    if n_unknown:  # records of no head (an unknown index) are in the stream's total only
+        total = StreamAccounting(
+            total.stream,
+            total.n_in + n_unknown,
+            total.n_used,
+            {**total.rejected, "unknown_head": total.rejected.get("unknown_head", 0) + n_unknown},
+            total.repaired,
+        )
+    total = StreamAccounting(
+        total.stream,
+        total.n_in,
+        total.n_used,
+        total.rejected,
+        {**total.repaired, "file_order_breaks": n_breaks},
+    )
+    return StarTrackerData(
+        str(path),
+        epoch,
+        MappingProxyType(dict(header)),
+        MappingProxyType(dict(header_lines)),
+        tuple(heads),
+        total,
     )
 
 
@@ -421,7 +582,8 @@ def read_star_trackers(
             raise header.error(
                 "quaternion",
                 f"this reader takes only {QUATERNION_CONVENTION!r}; convert the file (the convention is "
-                "declared, never guessed)",
+                "declared, never guessed), or declare the file's convention in a telemetry mapping "
+                "(docs/flight-data.md)",
             )
         header.require("flags", (_FLAGS_DECL,))
         declared = _trackers_decl(header)
@@ -438,119 +600,160 @@ def read_star_trackers(
         nonfinite=not strict,
     )
     check_records(header, line_no.size)
-    t, q_raw = floats[:, 0], floats[:, 1:5]
-    trk, valid_i, flags = ints[:, 0], ints[:, 1], ints[:, 2]
-    bad = RecordDefects(path, lines, line_no, t, RECORD_REASONS, strict=strict)
-    bad.check(
-        ~(np.abs(t) <= MAX_T_S),
-        "bad_time",
-        "t_s",
-        f"time tag out of range (|t_s| <= {MAX_T_S:g})",
-        with_time=False,
+    rec = _Records(
+        path,
+        lines,
+        header,
+        declared,
+        floats[:, 0],
+        floats[:, 1:5],
+        ints[:, 0],
+        ints[:, 1],
+        ints[:, 2],
+        line_no,
     )
-    bad_q = ~np.isfinite(q_raw)
-    if np.any(bad_q & bad.ok[:, None]):
-        j = int(np.argwhere(bad_q & bad.ok[:, None])[0, 1])
-        bad.check(np.any(bad_q, axis=1), "bad_quaternion", f"q{j}", "non-finite quaternion component")
-    with np.errstate(over="ignore", invalid="ignore"):
-        norm = np.sqrt(np.einsum("ij,ij->i", q_raw, q_raw))
-    bad.check(norm == 0.0, "bad_quaternion", "q0", "zero-norm quaternion")
-    off = np.abs(norm - 1.0)
-    far = ~(off <= 1e-3) & bad.ok
-    if np.any(far):
-        i = first_index(far)
-        bad.check(
-            far,
-            "bad_norm",
-            "q0",
-            f"quaternion norm {float(norm[i])!r} differs from 1 by more than 1e-3 "
-            "(a units or format bug: expected unit q_TI, scalar first)",
-        )
-    renorm = off > 1e-6
-    del off
-    q = q_raw
-    if np.any(renorm):  # a copy only when some record is repaired (bounded memory)
-        q = q_raw.copy()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            q[renorm] /= norm[renorm, None]
-    bad.check(valid_i > 1, "bad_flags", "valid", "expected valid = 0 or 1")
-    bad.check(flags & ~_ALL_BITS != 0, "bad_flags", "flags", f"unknown flag bits (declared: {_FLAGS_DECL})")
-    valid = valid_i == 1
-    bad.check(valid != (flags == 0), "bad_flags", "valid", "valid must be 1 exactly when flags = 0")
-    names = dict(declared or {})
-    heads_known = None
-    if instrument is not None:
-        heads_known = {h.index: h for h in instrument.star_trackers}
-        for idx, nm in names.items():
-            if idx not in heads_known or heads_known[idx].name != nm:
-                want = heads_known[idx].name if idx in heads_known else "no such head"
-                raise header.error("trackers", f"head {idx}={nm} does not match the instrument ({want})")
-        names = {i: h.name for i, h in heads_known.items()}
-    allowed = heads_known if heads_known is not None else declared
-    if allowed is not None:
-        src = "the instrument" if heads_known is not None else "the header line '# trackers'"
-        bad.check(
-            ~np.isin(trk, list(allowed)),
-            "unknown_head",
-            "tracker",
-            f"head index not declared in {src}: {sorted(allowed)}",
-        )
-    unknown = bad.code == RECORD_REASONS.index("unknown_head") + 1
-    indices = sorted(set(names) | set(np.unique(trk[~unknown]).tolist()))
+    heads, n_unknown, n_breaks = _validate(rec, instrument, (sort, dedupe, outlier_sigma, max_gap_s), strict)
+    return _assemble(path, epoch, header.values, header.lines, heads, n_unknown, n_breaks)
+
+
+def _head_of(smap, key, instrument):
+    for h in instrument.star_trackers:
+        if h.name == key:
+            return h.index
+    for h in instrument.star_trackers:
+        if key.isdigit() and int(key) == h.index:
+            return h.index
+    known = ", ".join(f"{h.index}={h.name}" for h in instrument.star_trackers)
+    raise ParseError(
+        f"head {key!r} of the per-head files is not a head of the instrument ({known})",
+        path=smap.source,
+        field=f"star_trackers.files.{key}",
+    )
+
+
+def _load_mapped(smap, path, head, run_epoch, strict):
+    """One mapped tracker file as :class:`_Records`, converted to the run-directory conventions."""
+    iso = smap.time == "iso"
+    cols = smap.columns
+    wanted = [("t_s", cols["t_s"], "t" if iso else "f", True)]
+    if head is None:
+        wanted.append(("tracker", cols["tracker"], "i", True))
+    wanted += [(f"q{k}", name, "f", True) for k, name in enumerate(cols["quaternion"])]
+    wanted += [(c, cols[c], "i", c in smap.explicit) for c in ("valid", "flags")]
+    ref = TimeReference(run_epoch, smap.time_scale) if iso else None
+    tab = read_mapped_table(path, wanted, time_ref=ref, nonfinite=not strict)
+    check_mapped_records(tab)
+    n = tab.line_no.size
+    t, conv = mapped_time(smap, tab, run_epoch)
+    q = np.stack([tab.columns[f"q{k}"] for k in range(4)], axis=1)
+    if smap.quaternion_order == "scalar-last":
+        q = q[:, [3, 0, 1, 2]]
+        conv.append("quaternion_scalar_last")
+    if smap.quaternion_maps == "head-to-inertial":  # q_IT -> q_TI (exact: a sign change)
+        q[:, 1:] = -q[:, 1:]
+        conv.append("quaternion_conjugated")
+    valid, flags = tab.columns["valid"], tab.columns["flags"]
+    invalid_bit = False
+    if flags is None and valid is None:
+        valid, flags = np.ones(n, np.int64), np.zeros(n, np.int64)
+        conv.append("valid_assumed")
+    elif valid is None:
+        valid = (flags == 0).astype(np.int64)
+        conv.append("valid_from_flags")
+    elif flags is None:
+        flags = np.where(valid == 1, 0, _INVALID_BIT).astype(np.int64)
+        invalid_bit = True
+        conv.append("flags_absent")
+    trk = tab.columns["tracker"] if head is None else np.full(n, head, np.int64)
+    return _Records(
+        pathlib.Path(path),
+        tab.lines,
+        None,
+        None,
+        t,
+        q,
+        trk,
+        valid,
+        flags,
+        tab.line_no,
+        bad_time=tab.bad_time if iso else None,
+        invalid_bit=invalid_bit,
+        conversions=tuple(conv),
+        only_head=head,
+    )
+
+
+def read_star_trackers_mapped(
+    smap,
+    instrument,
+    *,
+    sort=False,
+    dedupe=False,
+    outlier_sigma=8.0,
+    max_gap_s=None,
+    strict=True,
+):
+    """Read star-tracker telemetry in another layout, as a mapping file describes it.
+
+    The file(s) are read by :func:`boresight.io.mapped_csv.read_mapped_table` (columns by name,
+    optional ``valid``/``flags``/``# records:``), converted to scalar-first q_TI and seconds after the
+    run epoch, then checked and accounted exactly as :func:`read_star_trackers` does. Each
+    conversion is counted in every head's ``repaired`` (``docs/flight-data.md``).
+
+    Parameters
+    ----------
+    smap : boresight.io.telemetry_map.StreamMap
+        The ``[star_trackers]`` table of the mapping.
+    instrument : boresight.io.instrument_reader.InstrumentDescription
+        Heads, noise and the run epoch the times are put on.
+    sort, dedupe, outlier_sigma, max_gap_s, strict
+        As for :func:`read_star_trackers`.
+
+    Returns
+    -------
+    StarTrackerData
+        ``epoch`` is the instrument's; ``header`` holds the mapping and the conversions.
+    """
+    run_epoch = instrument.epoch
     opts = (sort, dedupe, outlier_sigma, max_gap_s)
-    heads = []
-    for idx in indices:
-        rows = np.flatnonzero((trk == idx) & bad.ok)
-        defects = bad.counts(np.flatnonzero((trk == idx) & ~bad.ok & ~unknown))
-        del defects["unknown_head"]
-        noise = None
-        if heads_known is not None:
-            h = heads_known[idx]
-            noise = (h.sigma_cross_arcsec, h.sigma_roll_arcsec, h.rate_hz)
-        heads.append(
-            _head_data(
-                path,
-                lines,
-                idx,
-                names.get(idx),
-                rows,
-                t,
-                q_raw,
-                q,
-                valid,
-                flags,
-                renorm,
-                line_no,
-                opts,
-                noise,
-                defects,
-            )
-        )
-    total = StreamAccounting.total("star_trackers", [h.accounting for h in heads])
-    n_unknown = int(np.count_nonzero(unknown))
-    if n_unknown:  # records of no head (an unknown index) are in the stream's total only
-        total = StreamAccounting(
-            total.stream,
-            total.n_in + n_unknown,
-            total.n_used,
-            {**total.rejected, "unknown_head": total.rejected.get("unknown_head", 0) + n_unknown},
-            total.repaired,
-        )
-    # the file is written sorted by (t_s, tracker): its descents (e.g. swapped records of two heads,
-    # harmless per head) are counted for the stream
-    key_desc = (np.diff(t) < 0) | ((np.diff(t) == 0) & (np.diff(trk) < 0))
-    total = StreamAccounting(
-        total.stream,
-        total.n_in,
-        total.n_used,
-        total.rejected,
-        {**total.repaired, "file_order_breaks": int(np.count_nonzero(key_desc))},
-    )
-    return StarTrackerData(
-        str(path),
-        epoch,
-        MappingProxyType(dict(header.values)),
-        MappingProxyType(dict(header.lines)),
-        tuple(heads),
-        total,
+    heads, n_unknown, n_breaks = [], 0, 0
+    given = set()
+    for key, path in smap.files:
+        head = None if key is None else _head_of(smap, key, instrument)
+        if head in given:
+            raise ParseError(f"head {head} given twice", path=smap.source, field=f"star_trackers.files.{key}")
+        given.add(head)
+        rec = _load_mapped(smap, path, head, run_epoch, strict)
+        h, u, b = _validate(rec, instrument, opts, strict)
+        heads += h
+        n_unknown += u
+        n_breaks += b
+    if smap.per_head:  # a head without a file has no records (refused by read_run, naming it)
+        for h in instrument.star_trackers:
+            if h.index not in given:
+                rec = _Records(
+                    pathlib.Path(smap.source),
+                    [],
+                    None,
+                    None,
+                    np.zeros(0),
+                    np.zeros((0, 4)),
+                    np.zeros(0, np.int64),
+                    np.zeros(0, np.int64),
+                    np.zeros(0, np.int64),
+                    np.zeros(0, np.int64),
+                    only_head=h.index,
+                )
+                heads += _validate(rec, instrument, opts, strict)[0]
+        heads.sort(key=lambda h: h.index)
+    files = [str(p) for _, p in smap.files]
+    header = {
+        "mapping": smap.source,
+        "files": ", ".join(files),
+        "time_scale": run_epoch.scale,
+        "epoch": run_epoch.iso(9),
+        "converted": smap.describe(),
+    }
+    return _assemble(
+        files[0] if len(files) == 1 else smap.source, run_epoch, header, {}, heads, n_unknown, n_breaks
     )

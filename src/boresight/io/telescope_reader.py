@@ -50,6 +50,7 @@ from ._telemetry_common import (
     frozen_array,
     order_and_dupes,
 )
+from .mapped_csv import TimeReference, check_mapped_records, mapped_time, read_mapped_table
 from .telemetry import TELESCOPE_COLUMNS, TELESCOPE_FORMAT
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "TELESCOPE_REASONS",
     "TelescopeData",
     "read_telescope_stars",
+    "read_telescope_stars_mapped",
 ]
 
 EDGE_TOLERANCE_PX = 1.0
@@ -99,6 +101,8 @@ class TelescopeData:
     mag: np.ndarray
     line: np.ndarray
     accounting: StreamAccounting
+    drift_measured: bool = True
+    mag_measured: bool = True
 
 
 def _chip_columns(header, given):
@@ -173,11 +177,58 @@ def read_telescope_stars(
     (epoch, cols, stages), header, lines, floats, ints, line_no = stream_table(
         path, _TEL_KEYS, _TEL_REQUIRED, TELESCOPE_COLUMNS, "fifff", header_checks, nonfinite=not strict
     )
-    mag_band = header.values["mag_band"]
     check_records(header, line_no.size)
     t, col, drift, mag = floats.T
-    chip = ints[:, 0]
+    return _validate(
+        path,
+        lines,
+        line_no,
+        t,
+        ints[:, 0],
+        col,
+        drift,
+        mag,
+        epoch,
+        header.values,
+        header.lines,
+        header.values["mag_band"],
+        cols,
+        stages,
+        sort=sort,
+        dedupe=dedupe,
+        strict=strict,
+        edge_tolerance_px=edge_tolerance_px,
+    )
+
+
+def _validate(
+    path,
+    lines,
+    line_no,
+    t,
+    chip,
+    col,
+    drift,
+    mag,
+    epoch,
+    header,
+    header_lines,
+    mag_band,
+    cols,
+    stages,
+    *,
+    sort,
+    dedupe,
+    strict,
+    edge_tolerance_px,
+    bad_time=None,
+    conversions=(),
+):
+    """The record-level checks, order, repeats and accounting of one telescope file (module docstring);
+    ``drift`` or ``mag`` None: the column is absent (a mapped file)."""
     bad = RecordDefects(path, lines, line_no, t, TELESCOPE_REASONS, strict=strict)
+    if bad_time is not None:
+        bad.check(bad_time, "bad_time", "t_s", "invalid date-time (a field out of range)", with_time=False)
     bad.check(
         ~(np.abs(t) <= MAX_T_S),
         "bad_time",
@@ -185,7 +236,10 @@ def read_telescope_stars(
         f"time tag out of range (|t_s| <= {MAX_T_S:g})",
         with_time=False,
     )
-    for name, v in (("column_px", col), ("drift_px", drift), ("mag", mag)):
+    measured = [("column_px", col)]
+    measured += [] if drift is None else [("drift_px", drift)]
+    measured += [] if mag is None else [("mag", mag)]
+    for name, v in measured:
         bad.check(~np.isfinite(v), "non_finite", name, "non-finite value")
     past_edge = np.zeros(t.size, bool)
     if cols is not None:
@@ -204,8 +258,17 @@ def read_telescope_stars(
     else:
         bad.check(~(np.abs(col) <= 1e6), "off_chip", "column_px", "column out of range (|column_px| <= 1e6)")
     lim = float(stages) if stages is not None else 1e6
-    bad.check(~(np.abs(drift) <= lim), "bad_drift", "drift_px", f"drift out of range (|drift_px| <= {lim:g})")
-    bad.check(~((mag >= -5.0) & (mag <= 30.0)), "bad_mag", "mag", "magnitude out of range [-5, 30]")
+    if drift is not None:
+        bad.check(
+            ~(np.abs(drift) <= lim), "bad_drift", "drift_px", f"drift out of range (|drift_px| <= {lim:g})"
+        )
+    if mag is not None:
+        bad.check(~((mag >= -5.0) & (mag <= 30.0)), "bad_mag", "mag", "magnitude out of range [-5, 30]")
+    drift_measured, mag_measured = drift is not None, mag is not None
+    if drift is None:  # no drift rows in the alignment (docs/flight-data.md)
+        drift = np.zeros(t.size)
+    if mag is None:  # no magnitude gate in star identification, sigma at the magnitude limit
+        mag = np.full(t.size, np.nan)
     good = np.flatnonzero(bad.ok)
     n_in = t.size
     t, chip, col, drift, mag, line_no = (a[good] for a in (t, chip, col, drift, mag, line_no))
@@ -217,7 +280,7 @@ def read_telescope_stars(
             & (chip[i] == chip[j])
             & (col[i] == col[j])
             & (drift[i] == drift[j])
-            & (mag[i] == mag[j])
+            & ((mag[i] == mag[j]) | (np.isnan(mag[i]) & np.isnan(mag[j])))
         )
 
     pre = np.lexsort((np.arange(n), mag, drift, col, chip, t)) if sort else np.arange(n)
@@ -240,13 +303,17 @@ def read_telescope_stars(
         n_in,
         int(sel.size),
         {"duplicate": n_dup, **bad.counts()},
-        {"out_of_order": n_reord, "past_chip_edge": int(past_edge[good[sel]].sum())},
+        {
+            "out_of_order": n_reord,
+            "past_chip_edge": int(past_edge[good[sel]].sum()),
+            **dict.fromkeys(conversions, n_in),
+        },
     )
     return TelescopeData(
         path=str(path),
         epoch=epoch,
-        header=MappingProxyType(dict(header.values)),
-        header_lines=MappingProxyType(dict(header.lines)),
+        header=MappingProxyType(dict(header)),
+        header_lines=MappingProxyType(dict(header_lines)),
         mag_band=mag_band,
         chip_columns=cols,
         tdi_stages=stages,
@@ -257,4 +324,83 @@ def read_telescope_stars(
         mag=frozen_array(mag[sel]),
         line=frozen_array(line_no[sel]),
         accounting=acc,
+        drift_measured=drift_measured,
+        mag_measured=mag_measured,
+    )
+
+
+def read_telescope_stars_mapped(
+    smap,
+    epoch,
+    *,
+    sort=False,
+    dedupe=False,
+    chip_columns=None,
+    tdi_stages=None,
+    strict=True,
+    edge_tolerance_px=EDGE_TOLERANCE_PX,
+):
+    """Read telescope registrations in another layout, as a mapping file describes it.
+
+    Columns by name (:func:`boresight.io.mapped_csv.read_mapped_table`), ``drift_px`` and ``mag``
+    optional, the ``# records:`` line optional; times converted to seconds after ``epoch``; then
+    checked and accounted as by :func:`read_telescope_stars`, the conversions counted in
+    ``repaired``. An absent ``drift_px`` reads as 0 with ``drift_measured`` False (calibrate then
+    solves without drift rows), an absent ``mag`` as NaN with ``mag_measured`` False (no magnitude
+    gate in star identification; the centroid σ of the magnitude limit): ``docs/flight-data.md``.
+
+    Parameters
+    ----------
+    smap : boresight.io.telemetry_map.StreamMap
+        The ``[telescope_stars]`` table of the mapping.
+    epoch : boresight.frames.time.Epoch
+        The run epoch.
+    sort, dedupe, chip_columns, tdi_stages, strict, edge_tolerance_px
+        As for :func:`read_telescope_stars`.
+
+    Returns
+    -------
+    TelescopeData
+    """
+    iso = smap.time == "iso"
+    c = smap.columns
+    wanted = [("t_s", c["t_s"], "t" if iso else "f", True), ("chip", c["chip"], "i", True)]
+    wanted.append(("column_px", c["column_px"], "f", True))
+    wanted += [(k, c[k], "f", k in smap.explicit) for k in ("drift_px", "mag")]
+    path = smap.files[0][1]
+    ref = TimeReference(epoch, smap.time_scale) if iso else None
+    tab = read_mapped_table(path, wanted, time_ref=ref, nonfinite=not strict)
+    check_mapped_records(tab)
+    t, conv = mapped_time(smap, tab, epoch)
+    drift, mag = tab.columns["drift_px"], tab.columns["mag"]
+    conv += (["drift_absent"] if drift is None else []) + (["mag_absent"] if mag is None else [])
+    cols = None if chip_columns is None else tuple(chip_columns)
+    header = {
+        "mapping": smap.source,
+        "files": str(path),
+        "time_scale": epoch.scale,
+        "epoch": epoch.iso(9),
+        "converted": smap.describe(),
+    }
+    return _validate(
+        pathlib.Path(path),
+        tab.lines,
+        tab.line_no,
+        t,
+        tab.columns["chip"],
+        tab.columns["column_px"],
+        drift,
+        mag,
+        epoch,
+        header,
+        {},
+        smap.mag_band or "",
+        cols,
+        tdi_stages,
+        sort=sort,
+        dedupe=dedupe,
+        strict=strict,
+        edge_tolerance_px=edge_tolerance_px,
+        bad_time=tab.bad_time if iso else None,
+        conversions=tuple(conv),
     )

@@ -217,6 +217,7 @@ def reconstruct_run(
     truth_path=None,
     eop=None,
     figures=True,
+    telemetry_map=None,
 ):
     """Reconstruct q_VI(t), ω_VI_V(t) and their covariance; write the AEM and the CSV (module docstring).
 
@@ -244,6 +245,8 @@ def reconstruct_run(
         q_VI does not depend on it.
     figures : bool
         Write the error-budget figure (default True).
+    telemetry_map : path-like, optional
+        Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
 
     Returns
     -------
@@ -264,7 +267,8 @@ def reconstruct_run(
     from ..frames.eop import EarthOrientation
     from ..io.aem import AemSegment, AttitudeEphemerisMessage, aem_text
     from ..io.aem_message import aem_frame_name
-    from ..io.readers import read_instrument, read_star_trackers
+    from ..io.readers import read_instrument
+    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
     from ..io.report import ReportHeader
     from .earth_orientation import eop_record, read_eop_file
     from .reconstruct_report import error_budget, report_body, truth_errors, write_reconstruct_report
@@ -276,7 +280,8 @@ def reconstruct_run(
     if not run.is_dir():
         raise ParseError("not a run directory", path=run)
     inst = read_instrument(run / "instrument.toml")
-    st = read_star_trackers(run / "star_trackers.csv", sort=True, dedupe=True, instrument=inst)
+    tmap = run_telemetry_map(run, telemetry_map)
+    st = read_run_star_trackers(run, inst, tmap, sort=True, dedupe=True)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
     use, excluded = [], []
     for h in st.heads:

@@ -56,7 +56,7 @@ __all__ = ["STAGES", "calibrate_run", "run_stages"]
 STAGES = ("load", "cluster", "star_id", "windows", "alignment", "report")
 
 
-def run_stages(run_dir, *, config=None, progress=None, strict=False):
+def run_stages(run_dir, *, config=None, progress=None, strict=False, telemetry_map=None):
     """Stages 1-5 without writing anything; returns :class:`StageResults`.
 
     ``strict`` makes a record-level defect of the telemetry files an error instead of a rejected,
@@ -76,7 +76,9 @@ def run_stages(run_dir, *, config=None, progress=None, strict=False):
         return time.perf_counter()
 
     t0 = step(0, "load")
-    run = read_run(run_dir, sort=True, dedupe=True, strict=strict)
+    run = read_run(run_dir, sort=True, dedupe=True, strict=strict, telemetry_map=telemetry_map)
+    if not run.telescope.drift_measured:  # no drift column (docs/flight-data.md): positions only
+        cfg = dataclasses.replace(cfg, alignment_use_drift=False)
     geometry = nominal_geometry(run.instrument)
     t1 = step(1, "cluster")
     timings["load"] = t1 - t0
@@ -133,7 +135,9 @@ def _check_transits_inside(run, cluster):
         )
 
 
-def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False):
+def calibrate_run(
+    run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False, telemetry_map=None
+):
     """Calibrate a run directory and write the report directory.
 
     Parameters
@@ -153,6 +157,8 @@ def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress
     strict : bool
         A record-level defect of the telemetry files is an error (default: the record is rejected
         and counted by reason in the accounting).
+    telemetry_map : path-like, optional
+        Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
 
     Returns
     -------
@@ -167,7 +173,7 @@ def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress
     """
     if config is not None and not isinstance(config, CalibrationConfig):
         config = read_config(config)
-    st = run_stages(run_dir, config=config, progress=progress, strict=strict)
+    st = run_stages(run_dir, config=config, progress=progress, strict=strict, telemetry_map=telemetry_map)
     if progress is not None:
         progress("report", len(STAGES) - 1, len(STAGES))
     t0 = time.perf_counter()
