@@ -268,8 +268,8 @@ def reconstruct_run(
     from ..io.aem import AemSegment, AttitudeEphemerisMessage, aem_text
     from ..io.aem_message import aem_frame_name
     from ..io.readers import read_instrument
-    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
     from ..io.report import ReportHeader
+    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
     from .earth_orientation import eop_record, read_eop_file
     from .reconstruct_report import error_budget, report_body, truth_errors, write_reconstruct_report
 
