@@ -48,7 +48,7 @@ from .aem_message import (
 )
 from .apm_message import TIME_SYSTEMS
 
-__all__ = ["read_aem"]
+__all__ = ["read_aem", "read_aem_with_lines"]
 
 _N_VALUES = {"QUATERNION": 4, "QUATERNION/DERIVATIVE": 8, "QUATERNION/ANGVEL": 7, "QUATERNION/RATE": 7}
 _REFUSED_TYPES = (
@@ -99,6 +99,7 @@ _META_REQUIRED = {
 class _Reader:
     def __init__(self, path, items, n_lines):
         self.path, self.items, self.n_lines, self.i = path, items, n_lines, 0
+        self.data_lines = []  # per segment: the file line of each data line
 
     def error(self, problem, line=None, field=None, text=None):
         return ParseError(problem, path=self.path, line=line, field=field, text=text)
@@ -155,6 +156,15 @@ def read_aem(path):
     ParseError
         Anything malformed or inconsistent, naming the file, line, keyword and text.
     """
+    return read_aem_with_lines(path)[0]
+
+
+def read_aem_with_lines(path):
+    """:func:`read_aem`, and the file line (1-based) of each data line: one int64 array a segment.
+
+    For readers that check an AEM's records one by one and name the line of a rejected one
+    (:func:`boresight.io.star_tracker_reader.read_star_trackers_mapped`).
+    """
     path = pathlib.Path(path)
     try:
         size = path.stat().st_size
@@ -173,7 +183,7 @@ def read_aem(path):
     if not segments:
         raise rd.end_error("META_START")
     try:
-        return AttitudeEphemerisMessage(
+        msg = AttitudeEphemerisMessage(
             creation_date=header["CREATION_DATE"][0],
             segments=tuple(segments),
             originator=header["ORIGINATOR"][0],
@@ -184,6 +194,7 @@ def read_aem(path):
         )
     except InputError as exc:  # checked above; kept as a net so that only ParseError leaves
         raise rd.error(str(exc), rd.items[0][0]) from None
+    return msg, tuple(rd.data_lines)
 
 
 def _read_header(rd):
@@ -400,6 +411,7 @@ def _value(rd, tok, name, k, raw):
 
 
 def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
+    rd.data_lines.append(np.array([r[0] for r in rows], dtype=np.int64))
     vals = np.array([r[2] for r in rows], dtype=np.float64)
     t = np.array([float(r[1]) for r in rows])
     first = meta["first"]

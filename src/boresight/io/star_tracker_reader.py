@@ -59,7 +59,7 @@ from ..constants import ARCSEC
 from ..errors import InputError, ParseError
 from ..frames._parsing import check_columns
 from ..frames.time import Epoch
-from ._lexing import stream_table
+from ._lexing import FileLines, stream_table
 from ._telemetry_common import (
     MAX_T_S,
     RecordDefects,
@@ -70,6 +70,8 @@ from ._telemetry_common import (
     frozen_array,
     order_and_dupes,
 )
+from .aem_message import seconds_between
+from .aem_reader import read_aem_with_lines
 from .mapped_csv import TimeReference, check_mapped_records, mapped_time, read_mapped_table
 from .telemetry import (
     QUATERNION_CONVENTION,
@@ -683,6 +685,60 @@ def _load_mapped(smap, path, head, run_epoch, strict):
     )
 
 
+_INERTIAL_FRAMES = ("GCRF", "ICRF")
+"""AEM frame names read as I (GCRS axes, ICRS-aligned); EME2000 differs by the frame bias (23 mas)."""
+
+
+def _load_aem(smap, path, head, run_epoch):
+    """One head's CCSDS AEM as :class:`_Records` (q_TI, seconds after the run epoch, all valid)."""
+    msg, data_lines = read_aem_with_lines(path)
+    t, q, line_no = [], [], []
+    conv = {"from_aem", "valid_assumed"}
+    for seg, ln in zip(msg.segments, data_lines, strict=True):
+        if seg.ref_frame_a in _INERTIAL_FRAMES:
+            qs = seg.q  # "from A to B" = q_BA: q_TI
+        elif seg.ref_frame_b in _INERTIAL_FRAMES:
+            qs = conj(seg.q)
+            conv.add("quaternion_conjugated")
+        else:
+            raise ParseError(
+                f"segment {seg.ref_frame_a} -> {seg.ref_frame_b}: one frame must be "
+                f"{' or '.join(_INERTIAL_FRAMES)} (the tracker attitude relative to GCRS axes)",
+                path=path,
+                line=int(ln[0]) if ln.size else None,
+                field="REF_FRAME_A",
+            )
+        scale = seg.time_system
+        if scale not in ("UTC", "TAI", "TT"):
+            raise ParseError(f"TIME_SYSTEM {scale}: expected UTC, TAI or TT", path=path, field="TIME_SYSTEM")
+        ref = run_epoch.to(scale).iso(9).removesuffix("Z")
+        shift = float(seconds_between(ref, seg.t_ref, scale))
+        if shift != 0.0:
+            conv.add("time_shifted")
+        if scale != run_epoch.scale:
+            conv.add(f"time_from_{scale.lower()}")
+        t.append(seg.t_s + shift)
+        q.append(qs)
+        line_no.append(ln)
+    t, q, line_no = np.concatenate(t), np.concatenate(q), np.concatenate(line_no)
+    n = t.size
+    zeros = np.zeros(n, np.int64)
+    return _Records(
+        pathlib.Path(path),
+        FileLines(path, []),
+        None,
+        None,
+        t,
+        q,
+        np.full(n, head, np.int64),
+        np.ones(n, np.int64),
+        zeros,
+        line_no,
+        conversions=tuple(sorted(conv)),
+        only_head=head,
+    )
+
+
 def read_star_trackers_mapped(
     smap,
     instrument,
@@ -723,7 +779,10 @@ def read_star_trackers_mapped(
         if head in given:
             raise ParseError(f"head {head} given twice", path=smap.source, field=f"star_trackers.files.{key}")
         given.add(head)
-        rec = _load_mapped(smap, path, head, run_epoch, strict)
+        if smap.aem:
+            rec = _load_aem(smap, path, head, run_epoch)
+        else:
+            rec = _load_mapped(smap, path, head, run_epoch, strict)
         h, u, b = _validate(rec, instrument, opts, strict)
         heads += h
         n_unknown += u

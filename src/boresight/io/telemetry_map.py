@@ -63,7 +63,7 @@ GPS_MINUS_TAI_S = -19.0
 _TIME_KEYS = ("time", "time_scale", "epoch")
 _ST_COLUMNS = ("t_s", "tracker", "quaternion", "valid", "flags")
 _TEL_COLUMNS = ("t_s", "chip", "column_px", "drift_px", "mag")
-_ST_KEYS = (*_TIME_KEYS, "file", "files", "quaternion_order", "quaternion_maps", "columns")
+_ST_KEYS = (*_TIME_KEYS, "file", "files", "aem", "quaternion_order", "quaternion_maps", "columns")
 _TEL_KEYS = (*_TIME_KEYS, "file", "mag_band", "columns")
 _TOP_KEYS = ("format", "format_version", *_TIME_KEYS, "star_trackers", "telescope_stars")
 
@@ -100,6 +100,9 @@ class StreamMap:
         Magnitude band of the telescope's ``mag`` column.
     source : str
         The mapping file, for messages.
+    aem : bool
+        The files are CCSDS AEMs, one per head (trackers): they declare their own frames, time
+        system and quaternion order, so no column, time or quaternion key applies.
     """
 
     stream: str
@@ -113,6 +116,7 @@ class StreamMap:
     quaternion_maps: str = "inertial-to-head"
     mag_band: str | None = None
     source: str = ""
+    aem: bool = False
 
     @property
     def per_head(self):
@@ -122,6 +126,8 @@ class StreamMap:
     def describe(self):
         """One line for the run metadata: what is converted."""
         parts = [f"time {self.time} {self.time_scale}" + (f" from {self.epoch}" if self.epoch else "")]
+        if self.aem:
+            return "one CCSDS AEM per head"
         if self.stream == "star_trackers":
             parts.append(f"quaternion {self.quaternion_order}, {self.quaternion_maps}")
             parts.append("one file per head" if self.per_head else "one file")
@@ -168,7 +174,7 @@ def _stream(path, run_dir, name, table, defaults):
         raise _err(path, name, f"expected a table [{name}], got {type(table).__name__}")
     known = _ST_KEYS if name == "star_trackers" else _TEL_KEYS
     _unknown(path, table, known, where)
-    tdef = {k: table.get(k, defaults.get(k)) for k in _TIME_KEYS}
+    tdef = {**defaults, **{k: table[k] for k in _TIME_KEYS if k in table}}
     time = _choice(path, tdef, "time", ("iso", "seconds"), "seconds", where)
     scale = _choice(path, tdef, "time_scale", MAP_TIME_SCALES, "UTC", where)
     epoch = _string(path, tdef, "epoch", where)
@@ -179,10 +185,24 @@ def _stream(path, run_dir, name, table, defaults):
             file_epoch(epoch, scale)
         except InputError as exc:
             raise _err(path, f"{where}epoch", f"invalid epoch in {scale}: {exc}") from None
-    if "file" in table and "files" in table:
-        raise _err(path, name, "give one of 'file' (one file of all heads) and 'files' (one file per head)")
-    if "files" in table:
-        files = table["files"]
+    given = [k for k in ("file", "files", "aem") if k in table]
+    if len(given) > 1:
+        raise _err(
+            path,
+            name,
+            f"give one of 'file' (one file of all heads), 'files' (one CSV per head) and 'aem' "
+            f"(one CCSDS AEM per head), got {given}",
+        )
+    aem = "aem" in table
+    if aem:
+        for key in ("columns", "quaternion_order", "quaternion_maps", *_TIME_KEYS):
+            if key in table:
+                raise _err(
+                    path, f"{where}{key}", "does not apply to an AEM (it declares its frames and time)"
+                )
+    if "files" in table or aem:
+        key = "aem" if aem else "files"
+        files = table[key]
         if not isinstance(files, dict) or not files:
             raise _err(path, f"{where}files", 'expected a table head = "file" (head name or index)')
         out = []
@@ -240,6 +260,7 @@ def _stream(path, run_dir, name, table, defaults):
         time_scale=scale,
         epoch=epoch,
         source=str(path),
+        aem=aem,
         **kw,
     )
 
