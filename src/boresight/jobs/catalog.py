@@ -196,13 +196,13 @@ def run_pointing(run_dir, *, step_s=1.0, open_cover_only=True):
     """
     from ..attitude import compose, conj
     from ..io.instrument_reader import read_instrument
-    from ..io.star_tracker_reader import read_star_trackers
+    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
 
     run = pathlib.Path(run_dir)
     if not run.is_dir():
         raise InputError(f"not a run directory: {run}")
     inst = read_instrument(run / "instrument.toml")
-    st = read_star_trackers(run / "star_trackers.csv", sort=True, dedupe=True, instrument=inst)
+    st = read_run_star_trackers(run, inst, run_telemetry_map(run), sort=True, dedupe=True)
     q_SB = np.asarray(inst.telescope.q_SB_nominal, dtype=np.float64)
     mounts = {h.index: np.asarray(h.q_TB_nominal, dtype=np.float64) for h in inst.star_trackers}
     ts, qs = [], []
