@@ -267,6 +267,38 @@ def _prelude(path, fh):
         return head, records, names
 
 
+class _Columns:
+    """The output arrays of :func:`read_mapped_table`, allocated once for the records the file's size
+    implies (or its ``# records:`` count) and grown by a quarter when short: no per-block pieces
+    kept and joined (bounded memory, like :func:`boresight.io._lexing.stream_table`)."""
+
+    def __init__(self, where, size, records, ncol):
+        self.where, self.size = where, size
+        decl = records[0] if records is not None else ""
+        most = size // (2 * ncol) + 1  # a record has at least 2 bytes a field
+        self.cap = min(int(decl), most) if re.fullmatch(r"\d{1,12}", decl) else 0
+        self.arrays = {
+            c: np.empty(self.cap, np.int64 if k == "i" else np.float64) for c, (_, k) in where.items()
+        }
+        self.bad_time = np.zeros(self.cap, bool)
+        self.read_bytes = 0
+
+    def reserve(self, n, m, nbytes):
+        """Room for ``m`` more records after ``n``, the block being ``nbytes`` of the file."""
+        self.read_bytes += nbytes
+        if n + m <= self.cap:
+            return
+        per_record = self.read_bytes / (n + m)  # the file so far predicts the rest
+        cap = max(n + m, int(self.size / per_record * 1.02) + 16, int(1.25 * self.cap))
+        for c, a in self.arrays.items():
+            grown = np.empty(cap, a.dtype)
+            grown[:n] = a[:n]
+            self.arrays[c] = grown
+        grown = np.zeros(cap, bool)
+        grown[:n] = self.bad_time[:n]
+        self.bad_time, self.cap = grown, cap
+
+
 def read_mapped_table(path, wanted, *, time_ref=None, nonfinite=False, max_bytes=None):
     """Stream a mapped CSV (module docstring) and return the wanted columns.
 
@@ -322,8 +354,7 @@ def read_mapped_table(path, wanted, *, time_ref=None, nonfinite=False, max_bytes
                 kinds[j] = k
             cell = [r"[ \t]*(?:" + pattern[k] + r")[ \t]*" if k != "x" else r"[^,]*" for k in kinds]
             rx = re.compile(",".join(cell))
-            out = {c: [] for c in where}
-            bad_time = []
+            out = _Columns(where, size, records, len(names))
             n = 0
             first = col_line + 1
             rest = b""
@@ -347,17 +378,18 @@ def read_mapped_table(path, wanted, *, time_ref=None, nonfinite=False, max_bytes
                     _diagnose(path, first + j, body[j], names, kinds, pattern)
                 cells = np.array(",".join(body).split(","), dtype=str).reshape(len(body), len(names))
                 del body, text
+                m = cells.shape[0]
+                out.reserve(n, m, cut)
                 for c, (j, k) in where.items():
                     col = cells[:, j]
+                    dest = out.arrays[c][n : n + m]
                     if k == "f":
                         with np.errstate(over="ignore", invalid="ignore"):
-                            out[c].append(np.char.strip(col).astype(np.float64))
+                            dest[:] = np.char.strip(col).astype(np.float64)
                     elif k == "i":
-                        out[c].append(np.char.strip(col).astype(np.int64))
+                        dest[:] = np.char.strip(col).astype(np.int64)
                     else:
-                        t, bad = iso_seconds(col, time_ref)
-                        out[c].append(t)
-                        bad_time.append(bad)
+                        dest[:], out.bad_time[n : n + m] = iso_seconds(col, time_ref)
                 n += cells.shape[0]
                 first += cells.shape[0]
                 del cells
@@ -371,13 +403,10 @@ def read_mapped_table(path, wanted, *, time_ref=None, nonfinite=False, max_bytes
     except OSError as exc:
         raise _fail(path, f"cannot read file: {exc.strerror or exc}") from None
     columns = {c: None for c, *_ in wanted}
-    for c, parts in out.items():
-        k = where[c][1]
-        empty = np.zeros(0, np.int64 if k == "i" else np.float64)
-        columns[c] = np.concatenate(parts) if parts else empty
+    columns.update({c: a[:n] for c, a in out.arrays.items()})
     line_no = np.arange(col_line + 1, col_line + 1 + n, dtype=np.int64)
     table = MappedTable(path, columns, line_no, FileLines(path, head), records, names, found)
-    table.bad_time = np.concatenate(bad_time) if bad_time else np.zeros(n, bool)
+    table.bad_time = out.bad_time[:n]
     return table
 
 
@@ -412,7 +441,7 @@ def mapped_time(smap, tab, run_epoch):
     else:
         shift = seconds_shift(run_epoch, smap.epoch, smap.time_scale)
         if shift != 0.0:
-            t = t + shift
+            t += shift  # in place: the table's own column
             conv.append("time_shifted")
     if smap.time_scale != run_epoch.scale:
         conv.append(f"time_from_{smap.time_scale.lower()}")

@@ -647,12 +647,14 @@ def _load_mapped(smap, path, head, run_epoch, strict):
     check_mapped_records(tab)
     n = tab.line_no.size
     t, conv = mapped_time(smap, tab, run_epoch)
-    q = np.stack([tab.columns[f"q{k}"] for k in range(4)], axis=1)
-    if smap.quaternion_order == "scalar-last":
-        q = q[:, [3, 0, 1, 2]]
+    q = np.empty((n, 4))
+    last = smap.quaternion_order == "scalar-last"
+    for k, pos in enumerate((1, 2, 3, 0) if last else (0, 1, 2, 3)):  # each column freed once copied
+        q[:, pos] = tab.columns.pop(f"q{k}")
+    if last:
         conv.append("quaternion_scalar_last")
     if smap.quaternion_maps == "head-to-inertial":  # q_IT -> q_TI (exact: a sign change)
-        q[:, 1:] = -q[:, 1:]
+        np.negative(q[:, 1:], out=q[:, 1:])
         conv.append("quaternion_conjugated")
     valid, flags = tab.columns["valid"], tab.columns["flags"]
     invalid_bit = False
