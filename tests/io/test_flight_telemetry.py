@@ -194,6 +194,7 @@ def test_bad_date_time_is_a_record_defect_a_bad_field_a_file_defect(tmp_path, na
     with pytest.raises(ParseError, match="invalid date-time") as exc:
         read_star_trackers_mapped(m.star_trackers, inst, strict=True)
     assert exc.value.line == 2 + 4  # a comment, the column line, then the 4th record
+    assert exc.value.field == "time"  # the file's name of the column
     time[3] = "20 March 2026"
     _write_foreign(tmp_path / "st.csv", cols)
     with pytest.raises(ParseError, match="expected an ISO-8601 date-time") as exc:
@@ -212,6 +213,9 @@ def test_non_unit_quaternion_rejected_and_counted_as_in_the_native_reader(tmp_pa
         {"t_s": t, "tracker": trk, **{f"q{k}": q[:, [1, 2, 3, 0]][:, k] for k in range(4)}},
     )
     m = _map(tmp_path, '[star_trackers]\nfile = "st.csv"\nquaternion_order = "scalar-last"\n')
+    with pytest.raises(ParseError, match="norm") as exc:
+        read_star_trackers_mapped(m.star_trackers, inst, strict=True)
+    assert exc.value.field == "q3"  # the scalar of a scalar-last file: its 4th column
     got = read_star_trackers_mapped(m.star_trackers, inst, strict=False)
     assert got.accounting.rejected["bad_norm"] == 1
     assert got.accounting.repaired["renormalized"] == 1

@@ -173,12 +173,15 @@ class RecordDefects:
     reasons : sequence of str
         Every reason the reader may use, in its order of checks (all listed in the counts).
     strict : bool
+    fields : Mapping[str, str], optional
+        The file's name of a canonical column (a mapped file, ``docs/flight-data.md``), for messages.
     """
 
-    def __init__(self, path, lines, line_no, t, reasons, *, strict):
+    def __init__(self, path, lines, line_no, t, reasons, *, strict, fields=None):
         self.path, self.lines, self.line_no, self.t = path, lines, line_no, t
         self.reasons = tuple(reasons)
         self.strict = bool(strict)
+        self.fields = dict(fields or {})
         self.code = np.zeros(line_no.size, np.int16)
 
     def check(self, mask, reason, field, problem, *, with_time=True):
@@ -189,6 +192,7 @@ class RecordDefects:
             return
         if self.strict:
             t = self.t if with_time else None
+            field = self.fields.get(field, field)
             raise record_error(self.path, self.line_no, t, first_index(mask), field, problem, self.lines)
         self.code[mask] = self.reasons.index(reason) + 1
 

@@ -404,6 +404,7 @@ class _Records:
     invalid_bit: bool = False
     conversions: tuple = ()
     only_head: int | None = None
+    fields: dict | None = None
 
 
 def _validate(rec, instrument, opts, strict):
@@ -413,7 +414,7 @@ def _validate(rec, instrument, opts, strict):
     """
     path, lines, line_no, t, q_raw = rec.path, rec.lines, rec.line_no, rec.t, rec.q_raw
     trk, valid_i, flags, declared = rec.trk, rec.valid_i, rec.flags, rec.declared
-    bad = RecordDefects(path, lines, line_no, t, RECORD_REASONS, strict=strict)
+    bad = RecordDefects(path, lines, line_no, t, RECORD_REASONS, strict=strict, fields=rec.fields)
     if rec.bad_time is not None:
         bad.check(
             rec.bad_time, "bad_time", "t_s", "invalid date-time (a field out of range)", with_time=False
@@ -649,8 +650,10 @@ def _load_mapped(smap, path, head, run_epoch, strict):
     t, conv = mapped_time(smap, tab, run_epoch)
     q = np.empty((n, 4))
     last = smap.quaternion_order == "scalar-last"
+    fields = {c: cols[c] for c in ("t_s", "tracker", "valid", "flags")}
     for k, pos in enumerate((1, 2, 3, 0) if last else (0, 1, 2, 3)):  # each column freed once copied
         q[:, pos] = tab.columns.pop(f"q{k}")
+        fields[f"q{pos}"] = cols["quaternion"][k]
     if last:
         conv.append("quaternion_scalar_last")
     if smap.quaternion_maps == "head-to-inertial":  # q_IT -> q_TI (exact: a sign change)
@@ -684,6 +687,7 @@ def _load_mapped(smap, path, head, run_epoch, strict):
         invalid_bit=invalid_bit,
         conversions=tuple(conv),
         only_head=head,
+        fields=fields,
     )
 
 

@@ -223,10 +223,11 @@ def _validate(
     edge_tolerance_px,
     bad_time=None,
     conversions=(),
+    fields=None,
 ):
     """The record-level checks, order, repeats and accounting of one telescope file (module docstring);
     ``drift`` or ``mag`` None: the column is absent (a mapped file)."""
-    bad = RecordDefects(path, lines, line_no, t, TELESCOPE_REASONS, strict=strict)
+    bad = RecordDefects(path, lines, line_no, t, TELESCOPE_REASONS, strict=strict, fields=fields)
     if bad_time is not None:
         bad.check(bad_time, "bad_time", "t_s", "invalid date-time (a field out of range)", with_time=False)
     bad.check(
@@ -403,4 +404,5 @@ def read_telescope_stars_mapped(
         edge_tolerance_px=edge_tolerance_px,
         bad_time=tab.bad_time if iso else None,
         conversions=tuple(conv),
+        fields=dict(c),
     )
