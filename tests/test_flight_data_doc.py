@@ -49,3 +49,38 @@ def test_worked_example_runs_and_gives_the_same_q_VA(tmp_path):
     summary = outputs[3]  # calibrate flight: the conversions are counted
     assert re.search(r"star_trackers\[0\].*repaired: time_from_iso 8000, time_from_gps 8000", summary)
     assert "quaternion_scalar_last 8000, valid_from_flags 8000" in summary
+
+
+def test_telemetry_map_option_reaches_the_readers(tmp_path, monkeypatch, capsys):
+    """``--telemetry-map`` of calibrate and reconstruct is the mapping the readers use."""
+    import shutil
+
+    from boresight.cli import main
+    from boresight.errors import ParseError
+    from boresight.io import run_reader
+
+    seen = []
+
+    def fake(run_dir, telemetry_map=None):
+        seen.append(telemetry_map)
+        raise ParseError("stop here", path=telemetry_map)
+
+    monkeypatch.setattr(run_reader, "run_telemetry_map", fake)
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(
+        pathlib.Path(__file__).parent / "io" / "data" / "instrument_small.toml", run / "instrument.toml"
+    )
+    mapping = tmp_path / "flight.toml"
+    mapping.write_text('format = "boresight-telemetry-map"\nformat_version = 1\n')
+    (tmp_path / "cal").mkdir()
+    assert (
+        main(["calibrate", str(run), "-o", str(tmp_path / "rep"), "-q", "--telemetry-map", str(mapping)]) == 2
+    )
+    argv = ["reconstruct", str(run), "--calibration", str(tmp_path / "cal"), "-o", str(tmp_path / "q.aem")]
+    assert main([*argv, "--telemetry-map", str(mapping)]) == 2
+    assert seen == [str(mapping), str(mapping)]
+    assert capsys.readouterr().err.count("stop here") == 2
+    monkeypatch.undo()
+    with pytest.raises(ParseError, match="telemetry mapping: no such file"):
+        run_reader.run_telemetry_map(run, tmp_path / "missing.toml")

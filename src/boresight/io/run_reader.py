@@ -121,7 +121,12 @@ def run_telemetry_map(run_dir, telemetry_map=None):
         if path_kind(run / MAP_FILE) == "missing":
             return None
         telemetry_map = run / MAP_FILE
-    return read_telemetry_map(_need(pathlib.Path(telemetry_map)), run)
+    path = pathlib.Path(telemetry_map)
+    kind = path_kind(path)
+    if kind != "a regular file":
+        what = "no such file" if kind == "missing" else f"expected a regular file, got {kind}"
+        raise ParseError(f"telemetry mapping: {what} (docs/flight-data.md)", path=path)
+    return read_telemetry_map(path, run)
 
 
 def read_run_star_trackers(run_dir, inst, tmap=None, **kw):
