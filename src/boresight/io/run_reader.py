@@ -13,6 +13,10 @@ heads are the instrument's (indices and names); the telescope header's ``chip_co
 telescope and tracker records (an orbit file with another epoch or a wider span is re-referenced and
 cut, :mod:`boresight.io.run_orbit`).
 
+Telemetry in other layouts: a mapping file (``RUN_DIR/telemetry.toml``, or ``telemetry_map=``) names
+the tracker and telescope files and how they differ; those streams are read by the mapped readers
+and converted on read, counted in each stream's ``repaired`` (docs/flight-data.md).
+
 ``calibrate`` reads with ``sort=True, dedupe=True``: records in canonical order whatever the order of
 the file's lines (bit-identical arrays for shuffled files) and identical repeats dropped, both counted.
 The defaults refuse both (docs/reliability.md §8). The defaults are also ``strict``: a record-level

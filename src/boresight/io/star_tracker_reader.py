@@ -45,6 +45,14 @@ Star trackers (per head, in canonical order: increasing ``t_s``)
   test repeats without them (a spike's neighbours are not blamed).
 * Excluded intervals (docs/reliability.md §12): per head, the runs of records of each flag bit, of outliers,
   and the gaps (``Δt > max_gap_s``) as ``gap`` intervals with no records.
+
+Other layouts (docs/flight-data.md)
+-----------------------------------
+:func:`read_star_trackers_mapped` reads the files a telemetry mapping names (one CSV of all heads,
+one CSV or one CCSDS AEM per head; :mod:`boresight.io.mapped_csv`, :mod:`boresight.io.aem_reader`),
+converts them to scalar-first q_TI and seconds after the run epoch, and applies every rule above to
+the converted records; each conversion is counted in ``repaired``. Without ``valid`` and ``flags``
+every record is valid; with ``valid`` alone an invalid record is rejected as ``invalid``.
 """
 
 import pathlib

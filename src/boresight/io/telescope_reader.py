@@ -29,6 +29,11 @@ registration may report a column slightly past the edge. Such a record is kept, 
 when it lies within :data:`EDGE_TOLERANCE_PX` (1 px: beyond the last pixel's boundary by at most one
 pixel) of the chip area, and counted in ``repaired["past_chip_edge"]`` (nothing is changed in it);
 further out it is rejected as ``off_chip`` (docs/formats.md, "telescope_stars.csv").
+
+Other layouts
+-------------
+:func:`read_telescope_stars_mapped` reads the file a telemetry mapping names (columns by name,
+``drift_px`` and ``mag`` optional; docs/flight-data.md) with the same checks and accounting.
 """
 
 import pathlib
