@@ -359,3 +359,39 @@ def test_iso_seconds_match_the_epoch_arithmetic_across_a_leap_second():
         assert bad.tolist() == ([False] * 4 if scale == "UTC" else [False, True, False, False])
     t, bad = iso_seconds(np.array(["2017-12-31T23:59:60", "2016-02-30T00:00:00"]), TimeReference(run, "UTC"))
     assert bad.all()  # no leap second at the end of 2017; no 30 February
+
+
+@pytest.mark.parametrize("strict", [True, False])
+def test_fuzz_mapped_file_only_parse_error_or_success(tmp_path, native, strict):
+    """Seeded mutations of a mapped ISO/scalar-last file: a ParseError naming it, or a read whose
+    accounting adds up (as for the run-directory readers, tests/io/test_readers_fuzz.py)."""
+    from tests.io.test_readers_fuzz import mutate
+
+    _path, t, trk, q, flags = native
+    inst = read_instrument(INST)
+    cols = {"time": _labels(t, "TAI"), "head": trk, **{f"c{k}": q[:, [1, 2, 3, 0]][:, k] for k in range(4)}}
+    src = _write_foreign(tmp_path / "src.csv", {**cols, "status": flags}, comments=("# records: 40",))
+    m = _map(
+        tmp_path,
+        '[star_trackers]\nfile = "st.csv"\ntime = "iso"\ntime_scale = "TAI"\n'
+        'quaternion_order = "scalar-last"\n[star_trackers.columns]\nt_s = "time"\ntracker = "head"\n'
+        'quaternion = ["c0", "c1", "c2", "c3"]\n'
+        'flags = "status"\n',
+    )
+    base = src.read_bytes()
+    rng = np.random.default_rng(303 + strict)
+    n_error = 0
+    for _ in range(200):
+        (tmp_path / "st.csv").write_bytes(mutate(base, rng))
+        try:
+            got = read_star_trackers_mapped(m.star_trackers, inst, sort=True, dedupe=True, strict=strict)
+        except ParseError as exc:
+            assert exc.path == str(tmp_path / "st.csv")  # noqa: PT017 (a loop of cases)
+            n_error += 1
+            continue
+        for h in got.heads:
+            acc = h.accounting
+            assert acc.n_in == acc.n_used + sum(acc.rejected.values())
+            assert np.all(np.diff(h.t_s) > 0)
+            assert np.all(np.abs(np.linalg.norm(h.q_TI, axis=1) - 1.0) <= 1e-6)
+    assert n_error > 0
