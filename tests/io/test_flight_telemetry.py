@@ -395,3 +395,16 @@ def test_fuzz_mapped_file_only_parse_error_or_success(tmp_path, native, strict):
             assert np.all(np.diff(h.t_s) > 0)
             assert np.all(np.abs(np.linalg.norm(h.q_TI, axis=1) - 1.0) <= 1e-6)
     assert n_error > 0
+
+
+def test_telescope_without_magnitude_still_finds_identical_repeats(tmp_path):
+    inst = read_instrument(INST)
+    kw = {"chip_columns": inst.telescope.chip_columns, "tdi_stages": inst.telescope.tdi_stages}
+    ref = read_telescope_stars(TEL, **kw)
+    rows = [0, 1, 1, 2, 3]  # the second registration written twice
+    cols = {"t_s": np.asarray(ref.t_s)[rows], "chip": ref.chip[rows], "column_px": ref.column_px[rows]}
+    _write_foreign(tmp_path / "tdi.csv", cols)
+    m = _map(tmp_path, '[telescope_stars]\nfile = "tdi.csv"\n')
+    got = read_telescope_stars_mapped(m.telescope_stars, EPOCH, dedupe=True, **kw)
+    assert got.accounting.rejected["duplicate"] == 1
+    assert got.accounting.n_used == 4
