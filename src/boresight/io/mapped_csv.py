@@ -1,7 +1,7 @@
 """Streaming reader of a flight-telemetry CSV in another layout, and its time conversions.
 
 The run-directory readers (:mod:`boresight.io.star_tracker_reader`, :mod:`boresight.io.telescope_reader`)
-read their formats through :func:`boresight.io._lexing.stream_table`: fixed column order, a fixed
+read their formats through :func:`boresight._lexing.stream_table`: fixed column order, a fixed
 header. A file named by a mapping file (:mod:`boresight.io.telemetry_map`, ``docs/flight-data.md``)
 is read here instead, into the same arrays, which the readers then check record by record as they do
 their own (docs/reliability.md §26).
@@ -9,8 +9,8 @@ their own (docs/reliability.md §26).
 Rules of a mapped file
 ----------------------
 * UTF-8 (a byte-order mark stripped), ``\\n`` or ``\\r\\n`` line ends, the last line ended; lines of
-  at most :data:`~boresight.io._lexing.MAX_LINE` characters; no NUL or lone CR; at most
-  :data:`~boresight.io._lexing.MAX_FILE_BYTES` bytes. Each a ParseError naming the line.
+  at most :data:`~boresight._lexing.MAX_LINE` characters; no NUL or lone CR; at most
+  :data:`~boresight._lexing.MAX_FILE_BYTES` bytes. Each a ParseError naming the line.
 * Before the column line: blank lines and ``#`` lines, free comments except ``# records: N``,
   which, when present, must equal the number of records (a truncated file).
 * The column line: comma-separated names (spaces and double quotes around a name dropped), each
@@ -21,7 +21,7 @@ Rules of a mapped file
   or ISO-8601 date-times (below); a field of another form is a file-level ParseError naming the line
   and column (as for the run-directory formats).
 * Streaming: blocks of 1 MB, no line of text kept (the few lines an error quotes are read back,
-  :class:`~boresight.io._lexing.FileLines`): memory bounded by the output arrays
+  :class:`~boresight._lexing.FileLines`): memory bounded by the output arrays
   (docs/reliability.md §29).
 
 Times
@@ -44,8 +44,8 @@ import erfa
 import numpy as np
 
 from .._checks import path_kind
+from .._lexing import INT, MAX_FILE_BYTES, MAX_LINE, NUM, FileLines
 from ..errors import ParseError
-from ._lexing import INT, MAX_FILE_BYTES, MAX_LINE, NUM, FileLines
 from .telemetry_map import GPS_MINUS_TAI_S, file_epoch
 
 __all__ = [
@@ -194,7 +194,7 @@ def seconds_shift(run_epoch, epoch_text, scale):
 
 class MappedTable:
     """What :func:`read_mapped_table` read: ``columns[name]`` (ndarray or None when absent),
-    ``line_no`` (1-based line of each record), ``lines`` (:class:`~boresight.io._lexing.FileLines`),
+    ``line_no`` (1-based line of each record), ``lines`` (:class:`~boresight._lexing.FileLines`),
     ``records`` (the ``# records:`` value and line, or None), ``names`` (the column line's names),
     ``found`` (the file's name of each canonical column read), ``bad_time`` (ISO labels out of
     range, :func:`iso_seconds`)."""
@@ -270,7 +270,7 @@ def _prelude(path, fh):
 class _Columns:
     """The output arrays of :func:`read_mapped_table`, allocated once for the records the file's size
     implies (or its ``# records:`` count) and grown by a quarter when short: no per-block pieces
-    kept and joined (bounded memory, like :func:`boresight.io._lexing.stream_table`)."""
+    kept and joined (bounded memory, like :func:`boresight._lexing.stream_table`)."""
 
     def __init__(self, where, size, records, ncol):
         self.where, self.size = where, size

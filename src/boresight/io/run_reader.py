@@ -24,6 +24,7 @@ defect of either telemetry file is an error; ``calibrate`` reads with ``strict=F
 ``--strict``), rejecting such a record and counting it by reason (docs/reliability.md §26).
 """
 
+import dataclasses
 import pathlib
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -225,7 +226,9 @@ def read_run(
     )
     cat_path = _need(run / "catalog.csv")
     catalog = load_csv(cat_path)
-    if catalog.mag_band and tel.mag_band and catalog.mag_band != tel.mag_band:
+    if not tel.mag_band:  # a mapped file without a declared band: the catalog's (docs/flight-data.md)
+        tel = dataclasses.replace(tel, mag_band=catalog.mag_band or "")
+    if catalog.mag_band and catalog.mag_band != tel.mag_band:
         raise ParseError(
             f"catalog magnitude band {catalog.mag_band!r} differs from the telescope's {tel.mag_band!r} "
             f"({tel.path})",

@@ -2,7 +2,7 @@
 
 :func:`read_star_trackers` reads the file that :mod:`boresight.io.telemetry` writes (format:
 ``docs/formats.md``) and refuses anything else with one :class:`~boresight.errors.ParseError` naming
-file, line, field and text (docs/reliability.md §1-3, 8, 23-24; text rules in :mod:`boresight.io._lexing`,
+file, line, field and text (docs/reliability.md §1-3, 8, 23-24; text rules in :mod:`boresight._lexing`,
 rules shared with the telescope reader in :mod:`boresight.io._telemetry_common`). What it accepts
 is accounted per head: ``n_in = n_used + Σ rejected[reason]``
 (:class:`~boresight.io._telemetry_common.StreamAccounting`), and repairs that keep a record
@@ -62,12 +62,11 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._lexing import FileLines, check_columns, stream_table
 from ..attitude import compose, conj, quat_from_rotvec, rotvec_from_quat
 from ..constants import ARCSEC
 from ..errors import InputError, ParseError
-from ..frames._parsing import check_columns
 from ..frames.time import Epoch
-from ._lexing import FileLines, stream_table
 from ._telemetry_common import (
     MAX_T_S,
     RecordDefects,

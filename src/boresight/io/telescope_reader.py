@@ -3,7 +3,7 @@ calibrate, "load and account".
 
 :func:`read_telescope_stars` reads the file that :mod:`boresight.io.telemetry` writes (format:
 ``docs/formats.md``) and refuses anything else with one :class:`~boresight.errors.ParseError` naming
-file, line, field and text (docs/reliability.md §1-3, 8, 23-24; text rules in :mod:`boresight.io._lexing`,
+file, line, field and text (docs/reliability.md §1-3, 8, 23-24; text rules in :mod:`boresight._lexing`,
 rules shared with the star-tracker reader in :mod:`boresight.io._telemetry_common`). What it accepts
 is accounted: ``n_in = n_used + Σ rejected[reason]``
 (:class:`~boresight.io._telemetry_common.StreamAccounting`), reordered records counted beside.
@@ -43,9 +43,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..frames._parsing import check_columns
+from .._lexing import check_columns, stream_table
 from ..frames.time import Epoch
-from ._lexing import stream_table
 from ._telemetry_common import (
     MAX_T_S,
     RecordDefects,
