@@ -55,8 +55,9 @@ _FLAG_BITS = sum(bit for bit, _ in FLAG_ORDER)
 _ARRAYS = "<arrays>"
 
 
-def _array(value, name, dtype, shape_tail=()):
-    """A read-only float64/int64/bool copy of ``value`` of shape ``(n, *shape_tail)``."""
+def _array(value, name, dtype, shape_tail=(), *, nan_ok=False):
+    """A read-only float64/int64/bool copy of ``value`` of shape ``(n, *shape_tail)`` (``nan_ok``: NaN
+    allowed, infinities not)."""
     try:
         a = np.array(value, dtype=dtype, copy=True)
     except (TypeError, ValueError) as exc:
@@ -64,8 +65,9 @@ def _array(value, name, dtype, shape_tail=()):
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != tuple(shape_tail):
         want = "(n" + "".join(f", {k}" for k in shape_tail) + ")"
         raise InputError(f"expected {name} of shape {want}, got {a.shape}")
-    if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
-        k = int(np.flatnonzero(~np.isfinite(a.reshape(a.shape[0], -1)).any(axis=1))[0])
+    bad = (~np.isfinite(a) & ~(nan_ok & np.isnan(a))) if a.dtype.kind == "f" else None
+    if bad is not None and np.any(bad):
+        k = int(np.flatnonzero(bad.reshape(a.shape[0], -1).any(axis=1))[0])
         raise InputError(f"{name}: non-finite value in record {k}; drop the record or mark it")
     a.flags.writeable = False
     return a
@@ -151,7 +153,8 @@ class TelescopeTransits:
     drift_px : array_like, shape (n,)
         Column drift over the TDI stages [px].
     mag : array_like, shape (n,)
-        Measured magnitude in ``mag_band``.
+        Measured magnitude in ``mag_band``; NaN where not measured (a flight file without magnitudes,
+        docs/flight-data.md: no magnitude gate in star identification, σ of the magnitude limit).
     mag_band : str
         Band of ``mag`` (must be the catalog's when the catalog names one).
     """
@@ -169,7 +172,7 @@ class TelescopeTransits:
             "chip": _array(self.chip, "chip", np.int64),
             "column_px": _array(self.column_px, "column_px", np.float64),
             "drift_px": _array(self.drift_px, "drift_px", np.float64),
-            "mag": _array(self.mag, "mag", np.float64),
+            "mag": _array(self.mag, "mag", np.float64, nan_ok=True),
         }
         _same_length("TelescopeTransits", **arrays)
         if np.any(arrays["chip"] < 0):
