@@ -70,7 +70,7 @@ def _config(config):
     return config
 
 
-def run_stages(run_dir, *, config=None, progress=None, strict=False):
+def run_stages(run_dir, *, config=None, progress=None, strict=False, telemetry_map=None):
     """Stages 1-5 on a run directory without writing anything; returns :class:`StageResults`.
 
     ``strict`` makes a record-level defect of the telemetry files an error instead of a rejected,
@@ -78,7 +78,11 @@ def run_stages(run_dir, *, config=None, progress=None, strict=False):
     """
     if config is not None and not isinstance(config, CalibrationConfig):
         raise InputError(f"config must be a CalibrationConfig, got {type(config).__name__}")
-    return _chain(lambda: run_data(load_run(run_dir, strict=strict)), _config(config), progress)
+    return _chain(
+        lambda: run_data(load_run(run_dir, strict=strict, telemetry_map=telemetry_map)),
+        _config(config),
+        progress,
+    )
 
 
 def calibration_stages(inputs, *, config=None, progress=None):
@@ -98,6 +102,8 @@ def _chain(load, cfg, progress):
 
     t0 = step(0, "load")
     run = load()
+    if run.accounting["telescope_stars"].repaired.get("drift_absent"):  # docs/flight-data.md
+        cfg = dataclasses.replace(cfg, alignment_use_drift=False)  # no drift column: positions only
     geometry = nominal_geometry(run.instrument)
     t1 = step(1, "cluster")
     timings["load"] = t1 - t0
@@ -231,7 +237,9 @@ def _finish(st, report_dir, truth_path, progress):
     return dataclasses.replace(outcome, timings_s=timings)
 
 
-def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False):
+def calibrate_run(
+    run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False, telemetry_map=None
+):
     """Calibrate a run directory and write the report directory.
 
     Parameters
@@ -251,6 +259,8 @@ def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress
     strict : bool
         A record-level defect of the telemetry files is an error (default: the record is rejected
         and counted by reason in the accounting).
+    telemetry_map : path-like, optional
+        Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
 
     Returns
     -------
@@ -263,5 +273,9 @@ def calibrate_run(run_dir, report_dir, *, config=None, truth_path=None, progress
     InputError
         Data that cannot be calibrated (fewer than 2 heads together, too few identified transits).
     """
-    st = _chain(lambda: run_data(load_run(run_dir, strict=strict)), _config(config), progress)
+    st = _chain(
+        lambda: run_data(load_run(run_dir, strict=strict, telemetry_map=telemetry_map)),
+        _config(config),
+        progress,
+    )
     return _finish(st, report_dir, truth_path, progress)
