@@ -3,9 +3,11 @@
 import json
 import re
 
+import numpy as np
 import pytest
 
 from boresight import cli
+from boresight.constants import ARCSEC
 
 
 def test_showcase_prints_measurements_and_where_the_rest_runs(tmp_path, capsys):
@@ -58,9 +60,13 @@ def test_demo_simulates_calibrates_and_prints_estimated_vs_true(tmp_path, capsys
     rows = [m.groupdict() for m in map(_ROW.match, out.splitlines()) if m]
     assert len(rows) >= 9  # q_VA direct, q_VA windows, q_SA (at least): three axes each
     assert len(rows) % 3 == 0
-    for r in rows:
+    for i, r in enumerate(rows):
         est, true, err, sig, z = (float(r[k]) for k in ("est", "true", "err", "sigma", "z"))
-        assert err == pytest.approx(est - true, abs=2e-3), r  # error = estimated − true (rounding)
+        # the error is the rotation between the two, est − true to first order: the second order is
+        # below |est| |true| (rad) of the three axes of the same product, plus the rounding
+        triple = rows[3 * (i // 3) : 3 * (i // 3) + 3]
+        norm = [np.hypot.reduce([float(t[c]) for t in triple]) for c in ("est", "true")]
+        assert err == pytest.approx(est - true, abs=2e-3 + norm[0] * norm[1] * ARCSEC), r
         assert z == pytest.approx(err / sig, abs=0.01 + 1e-3 / sig), r
         assert abs(z) < 4.0, r  # an honest σ: no error beyond 4σ
         if r["crlb"] != "-":
