@@ -287,6 +287,42 @@ def test_declared_slow_errors_and_time_tags_enter_through_the_actual_fusion(runs
     assert np.allclose(full.cov_V, full.cov_cluster_V + full.cov_systematic_V, rtol=0, atol=1e-24)
 
 
+def test_head_mount_errors_enter_through_the_fusion_weights(runs):
+    """Eq. (R3): a joint q_VT covariance whose blocks are all P (the heads' mount errors fully
+    correlated, i.e. only the q_VA error) gives back P_VA = P, since Σ_p F'_p = I; a covariance on
+    one head alone gives F'_p J_pp F'_pᵀ with the weights Eq. (R2) was checked with."""
+    run = runs[1]
+    h = run.heads
+    H = len(h)
+    t_q = np.array([25.0, 95.0])
+    P = np.diag([9.0, 0.5, 0.3]) ** 2 * ARCSEC**2
+
+    def rec(J):
+        return reconstruct_attitude(
+            [x.t_s for x in h], [x.q_TI for x in h], [x.use for x in h], run.q_TA, run.sc, run.sr,
+            run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, cov_VT_joint=J,
+        )  # fmt: skip
+
+    same = rec(np.kron(np.ones((H, H)), P))
+    assert np.allclose(same.cov_V - same.cov_cluster_V, P, rtol=1e-9, atol=1e-12 * P.max())
+    J = np.zeros((3 * H, 3 * H))
+    J[:3, :3] = P
+    one = rec(J)
+    slow = reconstruct_attitude(
+        [x.t_s for x in h], [x.q_TI for x in h], [x.use for x in h], run.q_TA, run.sc, run.sr,
+        run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, slow_error_sigma=[1.0] + [0.0] * (H - 1),
+    )  # fmt: skip
+    # head 0's isotropic unit slow error gives C_VA F_0 F_0ᵀ C_VAᵀ: the same F'_0, so traces agree
+    # when J_00 is isotropic too
+    iso = rec(np.kron(np.eye(H)[:1].T @ np.eye(H)[:1], np.eye(3)))
+    assert np.allclose(
+        iso.cov_V - iso.cov_cluster_V, slow.cov_systematic_V, rtol=1e-9, atol=1e-12 * ARCSEC**2
+    )
+    assert np.all(np.linalg.eigvalsh(one.cov_V - one.cov_cluster_V) > -1e-24)
+    with pytest.raises(InputError, match="cov_VT_joint"):
+        rec(np.eye(3))
+
+
 def test_with_the_calibrated_corrections(tmp_path):
     """The same chain with q_VA, q_TA from ``calibrate_run`` (its errors are then a bias over the run)."""
     from boresight.io.apm import read_apm

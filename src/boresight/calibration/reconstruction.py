@@ -36,6 +36,16 @@ for an imaging pass a few slow-error correlation times away from the calibration
 calibration pass itself the alignment has absorbed part of the same slow errors, and the σ is then
 conservative.
 
+When the calibration's joint covariance ``J`` of the gauge-free products q_VT_p is given (per head
+``e_VT_p = e_VA + C_VA ε_p``, V axes, ε_p the error of the head's calibrated view of A), the head-mount
+errors enter too. The fused attitude sees V through every head, ``δv = Σ_p F'_p (e_VT_p + n_p)`` with
+``F'_p = C_VA F_p C_VAᵀ`` (Σ_p F'_p = I), so ``P_VA`` is replaced by
+
+    P_VT(t) = Σ_p Σ_q F'_p(t) J_pq F'_q(t)ᵀ                                                      (R3)
+
+which is ``P_VA`` when the heads' mount errors do not matter and differs from it when the pass uses
+the heads in other proportions than the calibration did (another subset, another geometry).
+
 Notes
 -----
 * Out of range: a time outside the fused data or in a gap is a
@@ -44,10 +54,8 @@ Notes
   spline; their hat rows are the edge window's least-squares polynomial evaluated at the query (the
   spline through the edge outputs reproduces that polynomial for ``order ≤ 3``), so P_a grows as the
   polynomial's extrapolation variance. They are flagged in :attr:`Reconstruction.extrapolated`.
-* Not in the covariance: the mount errors of the heads (the calibrated q_VA is relative to the A
-  that those same mounts realise, so they cancel while the same heads are used, and do not when
-  a different subset is valid) and the error of ω (the rate has no covariance here; its error is
-  measured in the tests).
+* Not in the covariance: the error of ω (the rate has no covariance here; its error is measured in
+  the tests); the head-mount errors when ``cov_VT_joint`` is not given (Eq. (R3)).
 """
 
 from dataclasses import dataclass
@@ -192,6 +200,19 @@ def _systematic_cov(F, omega_A, slow_sigma, tt_sigma, tt_common_sigma):
     return P + common**2 * oo
 
 
+def _mount_cov(F, C_VA, cov_VT_joint):
+    """P_VT (K, 3, 3) of Eq. (R3) from the fusion weights F (H, K, 3, 3) [A axes] and J (3H, 3H)."""
+    H = F.shape[0]
+    J = as_float64(cov_VT_joint, "cov_VT_joint")
+    if J.shape != (3 * H, 3 * H):
+        raise InputError(f"expected cov_VT_joint of shape ({3 * H}, {3 * H}) for {H} heads, got {J.shape}")
+    check_finite(J.reshape(1, -1), "cov_VT_joint")
+    Fv = np.einsum("ab,hkbc,dc->hkad", C_VA, F, C_VA)  # F'_p = C_VA F_p C_VAᵀ
+    Jb = J.reshape(H, 3, H, 3).transpose(0, 2, 1, 3)  # (p, q, 3, 3)
+    P = np.einsum("pkab,pqbc,qkdc->kad", Fv, Jb, Fv)
+    return 0.5 * (P + np.swapaxes(P, 1, 2))
+
+
 def reconstruct_attitude(
     t_heads,
     q_TI_heads,
@@ -214,6 +235,7 @@ def reconstruct_attitude(
     slow_error_sigma=0.0,
     time_tag_sigma=0.0,
     time_tag_common_sigma=0.0,
+    cov_VT_joint=None,
 ):
     """Telescope attitude q_VI(t), rate ω_VI_V(t) and a 3x3 covariance per sample (module docstring).
 
@@ -251,6 +273,10 @@ def reconstruct_attitude(
         offset [s], Eq. (R2) (0: not declared).
     time_tag_common_sigma : float
         Declared 1σ [s] of a time-tag offset common to all heads.
+    cov_VT_joint : array_like, shape (3H, 3H), optional
+        The calibration's joint covariance of the q_VT_p of these heads, in their order [rad², V axes]
+        (:class:`~boresight.calibration.alignment.HeadRotations`): the head-mount errors enter by
+        Eq. (R3), which replaces ``cov_VA``.
 
     Returns
     -------
@@ -323,13 +349,11 @@ def reconstruct_attitude(
     C_VA = dcm_from_quat(q_VA)
     cov_cluster = C_VA @ P_a @ C_VA.T
     nearest = np.clip(np.searchsorted(tk, tq), 0, tk.size - 1)  # the heads used at each query
-    used = fused.used[:, keep][:, nearest]
-    P_s = _systematic_cov(
-        fusion_weights(q_TA, used, sigma_cross, sigma_roll), omega_AI_A,
-        slow_error_sigma, time_tag_sigma, time_tag_common_sigma,
-    )  # fmt: skip
+    F = fusion_weights(q_TA, fused.used[:, keep][:, nearest], sigma_cross, sigma_roll)
+    P_s = _systematic_cov(F, omega_AI_A, slow_error_sigma, time_tag_sigma, time_tag_common_sigma)
     cov_systematic = C_VA @ P_s @ C_VA.T
-    cov_V = cov_VA[None] + cov_cluster + cov_systematic
+    P_align = cov_VA[None] if cov_VT_joint is None else _mount_cov(F, C_VA, cov_VT_joint)
+    cov_V = P_align + cov_cluster + cov_systematic
     cov_V = 0.5 * (cov_V + np.swapaxes(cov_V, 1, 2))
     rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}
     rejected["heads_disagree"] = int(fh.inconsistent.sum())

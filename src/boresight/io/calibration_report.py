@@ -5,6 +5,8 @@ the one place where ``reconstruct`` and ``refine`` take the settings the calibra
 ``max_rate_deg_s``, ``smoother_window``, ``smoother_order``), each checked for type and range, so
 that a hand-edited or damaged file is one :class:`~boresight.errors.ParseError` naming the file and
 the field (docs/reliability.md §23, §28), never a failure further on.
+:func:`read_result_head_rotations` returns the joint covariance of the q_VT_p (``estimates.q_VT``),
+which ``reconstruct`` uses for the head-mount errors.
 """
 
 import json
@@ -13,7 +15,12 @@ import math
 from .._lexing import read_text
 from ..errors import ParseError
 
-__all__ = ["MAX_RESULT_BYTES", "RESULT_CLUSTER_KEYS", "read_result_cluster_settings"]
+__all__ = [
+    "MAX_RESULT_BYTES",
+    "RESULT_CLUSTER_KEYS",
+    "read_result_cluster_settings",
+    "read_result_head_rotations",
+]
 
 MAX_RESULT_BYTES = 1 << 28
 """Largest result.json read [bytes]."""
@@ -87,3 +94,37 @@ def read_result_cluster_settings(path):
             field="config.cluster.smoother_order",
         )
     return out
+
+
+def read_result_head_rotations(path):
+    """``(heads, cov_joint, q_VA_direct)`` of a calibration report, or None when absent.
+
+    ``heads`` a tuple of head indices, ``cov_joint`` the (3H, 3H) joint covariance of
+    ``estimates.q_VT`` as a nested list [rad², V axes], checked for shape and finiteness, and the
+    q of ``estimates.q_VA_direct`` (the solve the q_VT_p belong to); a malformed entry is a
+    :class:`~boresight.errors.ParseError`.
+    """
+    text = read_text(path, MAX_RESULT_BYTES)
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    except RecursionError:
+        raise ParseError("not valid JSON: nested too deeply", path=path) from None
+    est = doc.get("estimates") if isinstance(doc, dict) else None
+    vt = est.get("q_VT") if isinstance(est, dict) else None
+    if not isinstance(vt, dict) or vt.get("cov_joint_rad2") is None:
+        return None
+    field = "estimates.q_VT"
+    try:
+        heads = tuple(int(h["head"]) for h in vt["heads"])
+        J = [[float(x) for x in row] for row in vt["cov_joint_rad2"]]
+        q_direct = [float(x) for x in doc["estimates"]["q_VA_direct"]["q"]]
+    except (KeyError, TypeError, ValueError):
+        raise ParseError("expected heads [{head: int}] and cov_joint_rad2 [[number]]", path=path,
+                         field=field) from None  # fmt: skip
+    n = 3 * len(heads)
+    if len(J) != n or any(len(row) != n for row in J) or not all(math.isfinite(x) for r in J for x in r):
+        raise ParseError(f"cov_joint_rad2 must be a finite {n} x {n} matrix for {len(heads)} heads",
+                         path=path, field=f"{field}.cov_joint_rad2")  # fmt: skip
+    return heads, J, q_direct

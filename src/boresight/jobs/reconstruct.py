@@ -240,7 +240,38 @@ def _query(times, start_s, stop_s, step_s):
     return None
 
 
-def _reconstruct_heads(heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s):
+def _head_rotations_block(head_rotations, ids):
+    """The (3n, 3n) block of the q_VT joint covariance ``(heads, J)`` for the heads ``ids``, or None
+    when there is none or a head is missing from it."""
+    if head_rotations is None:
+        return None
+    heads, J = head_rotations
+    heads = [int(h) for h in heads]
+    if not all(i in heads for i in ids):
+        return None
+    rows = np.concatenate([np.arange(3) + 3 * heads.index(i) for i in ids])
+    return np.asarray(J, dtype=np.float64)[np.ix_(rows, rows)]
+
+
+def _report_head_rotations(calibration_dir, q_VA):
+    """``(heads, J)`` of a calibration report's result.json when its q_VT_p belong to the q_VA read
+    (a calibrate report of the direct solve); None otherwise (no result.json, refine's, windows route)."""
+    from ..io.calibration_report import read_result_head_rotations
+
+    path = pathlib.Path(calibration_dir) / "result.json"
+    found = read_result_head_rotations(path) if path.is_file() else None
+    if found is None:
+        return None
+    heads, J, q_direct = found
+    d = np.asarray(q_direct, dtype=np.float64)
+    if min(np.max(np.abs(d - q_VA)), np.max(np.abs(d + q_VA))) > 1e-12:
+        return None
+    return heads, J
+
+
+def _reconstruct_heads(
+    heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s, head_rotations=None
+):
     """The reconstruction from validated heads (:class:`~boresight.io.readers.HeadData`); the exclusions."""
     from ..calibration.reconstruction import reconstruct_attitude
 
@@ -258,6 +289,12 @@ def _reconstruct_heads(heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extra
             "attitude needs two"
         )
     specs = [inst.head(h.index) for h in use]
+    J = _head_rotations_block(head_rotations, [h.index for h in use])
+    settings["alignment_covariance"] = (
+        "q_VA alone (no q_VT joint covariance for these heads: head-mount errors not included)"
+        if J is None
+        else "q_VT_p joint covariance through the fusion weights (head-mount errors included)"
+    )
     rec = reconstruct_attitude(
         [h.t_s for h in use],
         [h.q_TI for h in use],
@@ -276,6 +313,7 @@ def _reconstruct_heads(heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extra
         window=int(settings["smoother_window"]),
         order=int(settings["smoother_order"]),
         **_declared_systematics(inst, specs),
+        cov_VT_joint=J,
     )
     return rec, tuple(excluded)
 
@@ -323,6 +361,7 @@ def reconstruct(
     """
     from .inputs import TrackerTelemetry, star_tracker_data
 
+    head_rotations = None
     if not isinstance(trackers, TrackerTelemetry):
         raise InputError(f"trackers must be a TrackerTelemetry, got {type(trackers).__name__}")
     if calibration is not None:
@@ -330,6 +369,8 @@ def reconstruct(
             raise InputError("reconstruct: give either calibration or q_VA, cov_VA and q_TA, not both")
         q_VA, cov_VA = calibration.q_VA.q, calibration.q_VA.cov
         q_TA = {p: e.q for p, e in zip(calibration.heads_used, calibration.q_TA, strict=True)}
+        if np.array_equal(calibration.q_VA.q, calibration.q_VA_direct.q):  # the q_VT_p's solve
+            head_rotations = (calibration.q_VT.heads, calibration.q_VT.cov_joint)
     elif q_VA is None or cov_VA is None or q_TA is None:
         raise InputError("reconstruct: give calibration=, or all of q_VA, cov_VA and q_TA")
     q_VA = np.array(q_VA, dtype=np.float64)
@@ -343,7 +384,7 @@ def reconstruct(
     st = star_tracker_data(trackers, instrument, "<arrays> trackers")
     t_query = _query(times, start_s, stop_s, step_s)
     rec, excluded = _reconstruct_heads(
-        st.heads, instrument, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s
+        st.heads, instrument, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s, head_rotations
     )
     return ReconstructionOutcome(rec, excluded, settings, "", "")
 
@@ -428,8 +469,9 @@ def reconstruct_run(
     st = read_run_star_trackers(run, inst, tmap, sort=True, dedupe=True)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
     rec, excluded = _reconstruct_heads(
-        st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s
-    )
+        st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s,
+        _report_head_rotations(calibration_dir, q_VA),
+    )  # fmt: skip
     epoch_text = st.header["epoch"]
     t_ref = epoch_text.rstrip("Z")
     n_ext = int(rec.extrapolated.sum())
