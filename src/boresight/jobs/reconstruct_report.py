@@ -134,6 +134,7 @@ def report_body(
                 k: settings[k] for k in ("max_gap_s", "max_rate_deg_s", "smoother_window", "smoother_order")
             },
             "cluster_settings_source": settings["source"],
+            "alignment_covariance": settings.get("alignment_covariance", ""),
             "eop": eop_info["source"],
         },
         "samples": int(rec.t_s.size),
