@@ -304,44 +304,56 @@ def read_acm(path, *, frame_names=DEFAULT_FRAME_NAMES):
     rd = _Rd(path)
     lines = read_lines(path)
     items = _items(rd, lines)
+    _check_version(rd, items)
+    comments = []
+    header, i = _header(rd, items, comments)
+    meta, i = _metadata(rd, items, i, len(lines), comments)
+    atts, covs = _data_blocks(rd, items, i, len(lines), frame_names)
+    return AttitudeComprehensiveMessage(str(path), header, meta, tuple(atts), covs, tuple(comments))
+
+
+def _check_version(rd, items):
     if not items or items[0][1] != "CCSDS_ACM_VERS":
         k = items[0][0] if items else 1
         raise rd.error("the first keyword must be CCSDS_ACM_VERS", k, "CCSDS_ACM_VERS")
     if items[0][2] != ACM_VERSION:
         raise rd.error(f"unsupported ACM version (this reader reads {ACM_VERSION})", items[0][0],
                        "CCSDS_ACM_VERS", items[0][3])  # fmt: skip
-    header, meta, comments = {}, {}, []
-    i = 1
-    while i < len(items) and items[i][1] != "META_START":
+
+
+def _keywords(rd, items, i, stop, allowed, where, comments):
+    """The keywords of ``items[i:]`` up to the ``stop`` keyword (or the end), and its index."""
+    values = {}
+    while i < len(items) and items[i][1] != stop:
         k, key, value, raw = items[i]
         if key == "COMMENT":
             comments.append(value)
-        elif key in _HEADER_KEYS:
-            if key in header:
+        elif key in allowed:
+            if key in values:
                 raise rd.error("keyword given twice", k, key, raw)
-            header[key] = value
+            values[key] = value
         else:
-            raise rd.error("keyword not allowed in the ACM header", k, key, raw)
+            raise rd.error(f"keyword not allowed in the ACM {where}", k, key, raw)
         i += 1
+    return values, i
+
+
+def _header(rd, items, comments):
+    """The header keywords (after the version line); returns them and the index of META_START."""
+    header, i = _keywords(rd, items, 1, "META_START", _HEADER_KEYS, "header", comments)
     for key in ("CREATION_DATE", "ORIGINATOR"):
         if key not in header:
             raise rd.error("mandatory keyword missing from the ACM header", None, key)
+    return header, i
+
+
+def _metadata(rd, items, i, n_lines, comments):
+    """The metadata block starting at ``items[i]``; returns it and the index after META_STOP."""
     if i >= len(items):
-        raise rd.error("no META_START block", len(lines), "META_START")
-    i += 1
-    while i < len(items) and items[i][1] != "META_STOP":
-        k, key, value, raw = items[i]
-        if key == "COMMENT":
-            comments.append(value)
-        elif key in _META_KEYS:
-            if key in meta:
-                raise rd.error("keyword given twice", k, key, raw)
-            meta[key] = value
-        else:
-            raise rd.error("keyword not allowed in the ACM metadata", k, key, raw)
-        i += 1
+        raise rd.error("no META_START block", n_lines, "META_START")
+    meta, i = _keywords(rd, items, i + 1, "META_STOP", _META_KEYS, "metadata", comments)
     if i >= len(items):
-        raise rd.error("file ends in the metadata (META_STOP missing)", len(lines), "META_STOP")
+        raise rd.error("file ends in the metadata (META_STOP missing)", n_lines, "META_STOP")
     for key in ("OBJECT_NAME", "TIME_SYSTEM", "EPOCH_TZERO"):
         if key not in meta:
             raise rd.error("mandatory keyword missing from the ACM metadata", items[i][0], key)
@@ -349,10 +361,14 @@ def read_acm(path, *, frame_names=DEFAULT_FRAME_NAMES):
         raise rd.error(f"time system must be one of {TIME_SYSTEMS}", None, "TIME_SYSTEM", meta["TIME_SYSTEM"])
     if epoch_problem(meta["EPOCH_TZERO"]):
         raise rd.error(epoch_problem(meta["EPOCH_TZERO"]), None, "EPOCH_TZERO", meta["EPOCH_TZERO"])
-    i += 1
+    return meta, i + 1
+
+
+def _data_blocks(rd, items, i, n_lines, frame_names):
+    """The ATT and COV blocks from ``items[i]`` to the end; returns the ATT list and the COV dict."""
     atts, covs = [], {}
     while i < len(items):
-        k, key, value, raw = items[i]
+        k, key, _value, raw = items[i]
         if key == "ATT_START":
             att, i = _att_block(rd, items, i + 1, frame_names)
             atts.append(att)
@@ -366,8 +382,8 @@ def read_acm(path, *, frame_names=DEFAULT_FRAME_NAMES):
         else:
             raise rd.error("expected ATT_START or COV_START", k, key, raw)
     if not atts:
-        raise rd.error("no ATT block", len(lines), "ATT_START")
-    return AttitudeComprehensiveMessage(str(path), header, meta, tuple(atts), covs, tuple(comments))
+        raise rd.error("no ATT block", n_lines, "ATT_START")
+    return atts, covs
 
 
 def _block(rd, items, i, stop, keys):

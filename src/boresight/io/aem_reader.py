@@ -273,6 +273,23 @@ def _check_meta(rd, version, seen, struct, stop_line):
         _, k, raw = seen.get(key, (None, stop_line, None))
         return rd.error(problem, k, key, raw)
 
+    scale = _check_frames_and_epochs(rd, bad, seen, struct)
+    att = _check_attitude_type(bad, version, seen)
+    meta = {"scale": scale, "type": att, "first": False, "swap": False, "rate_frame": None}
+    if version == "1.0":
+        _quaternion_meta_v1(bad, seen, att, meta)
+    else:
+        _angvel_meta_v2(bad, seen, att, meta)
+    if "EULER_ROT_SEQ" in seen:
+        raise bad("EULER_ROT_SEQ", "only with Euler-angle attitude types, which this reader does not read")
+    _check_interpolation(bad, seen)
+    t_ref = struct.get("t_s_epoch", seen["START_TIME"])[0]
+    meta["t_ref"] = t_ref
+    return meta
+
+
+def _check_frames_and_epochs(rd, bad, seen, struct):
+    """Check the frame names, the time system and every epoch; returns the time system."""
     for key in ("REF_FRAME_A", "REF_FRAME_B", "ANGVEL_FRAME"):
         if key in seen and not AEM_NAME.match(seen[key][0]):
             raise bad(key, "expected a frame name of A-Z, 0-9, '_' and '-'")
@@ -293,54 +310,68 @@ def _check_meta(rd, version, seen, struct, stop_line):
             parse_aem_epoch(v)
         except ValueError as exc:
             raise rd.error(str(exc), k, "t_s_epoch", raw) from None
+    return scale
+
+
+def _check_attitude_type(bad, version, seen):
+    """The ATTITUDE_TYPE, refused unless it is one of the quaternion types this reader reads."""
     att = seen["ATTITUDE_TYPE"][0]
     rate_type = "QUATERNION/RATE" if version == "1.0" else "QUATERNION/ANGVEL"
     allowed = ("QUATERNION", "QUATERNION/DERIVATIVE", rate_type)
     if att not in allowed:
         why = "not read (convert the segment to quaternions)" if att in _REFUSED_TYPES else "unknown"
         raise bad("ATTITUDE_TYPE", f"attitude type {why}; read are {', '.join(allowed)} (AEM {version})")
-    meta = {"scale": scale, "type": att, "first": False, "swap": False, "rate_frame": None}
-    if version == "1.0":
-        direction = seen["ATTITUDE_DIR"][0]
-        if direction not in ("A2B", "B2A"):
-            raise bad("ATTITUDE_DIR", "expected A2B or B2A")
-        if "QUATERNION_TYPE" not in seen:
-            raise bad("QUATERNION_TYPE", "mandatory with a quaternion ATTITUDE_TYPE in AEM 1.0")
-        if seen["QUATERNION_TYPE"][0] not in ("FIRST", "LAST"):
-            raise bad("QUATERNION_TYPE", "expected FIRST or LAST")
-        meta["first"] = seen["QUATERNION_TYPE"][0] == "FIRST"
-        meta["swap"] = direction == "B2A"
-        if att == "QUATERNION/RATE":
-            if "RATE_FRAME" not in seen:
-                raise bad("RATE_FRAME", "mandatory with QUATERNION/RATE")
-            if seen["RATE_FRAME"][0] not in ("REF_FRAME_A", "REF_FRAME_B"):
-                raise bad("RATE_FRAME", "expected REF_FRAME_A or REF_FRAME_B")
-            if "EULER_ROT_SEQ" in seen:
-                raise bad(
-                    "EULER_ROT_SEQ",
-                    "QUATERNION/RATE rates may then be Euler-angle rates: refused, not guessed",
-                )
-            if meta["swap"]:
-                raise bad("ATTITUDE_DIR", "B2A with QUATERNION/RATE leaves the rate's sense open: refused")
-            meta["rate_frame"] = seen[seen["RATE_FRAME"][0]][0]
-        elif "RATE_FRAME" in seen:
-            raise bad("RATE_FRAME", "only with QUATERNION/RATE")
-    else:
-        if att == "QUATERNION/ANGVEL" and "ANGVEL_FRAME" not in seen:
-            raise bad("ANGVEL_FRAME", "mandatory with QUATERNION/ANGVEL")
-        if att != "QUATERNION/ANGVEL" and "ANGVEL_FRAME" in seen:
-            raise bad("ANGVEL_FRAME", "only with QUATERNION/ANGVEL")
-        meta["rate_frame"] = seen.get("ANGVEL_FRAME", (None,))[0]
+    return att
+
+
+def _quaternion_meta_v1(bad, seen, att, meta):
+    """AEM 1.0: ATTITUDE_DIR, QUATERNION_TYPE and, with QUATERNION/RATE, RATE_FRAME into ``meta``."""
+    direction = seen["ATTITUDE_DIR"][0]
+    if direction not in ("A2B", "B2A"):
+        raise bad("ATTITUDE_DIR", "expected A2B or B2A")
+    if "QUATERNION_TYPE" not in seen:
+        raise bad("QUATERNION_TYPE", "mandatory with a quaternion ATTITUDE_TYPE in AEM 1.0")
+    if seen["QUATERNION_TYPE"][0] not in ("FIRST", "LAST"):
+        raise bad("QUATERNION_TYPE", "expected FIRST or LAST")
+    meta["first"] = seen["QUATERNION_TYPE"][0] == "FIRST"
+    meta["swap"] = direction == "B2A"
+    if att == "QUATERNION/RATE":
+        meta["rate_frame"] = _rate_frame_v1(bad, seen, meta["swap"])
+    elif "RATE_FRAME" in seen:
+        raise bad("RATE_FRAME", "only with QUATERNION/RATE")
+
+
+def _rate_frame_v1(bad, seen, swap):
+    """AEM 1.0 QUATERNION/RATE: the name of the frame whose components the rates are."""
+    if "RATE_FRAME" not in seen:
+        raise bad("RATE_FRAME", "mandatory with QUATERNION/RATE")
+    if seen["RATE_FRAME"][0] not in ("REF_FRAME_A", "REF_FRAME_B"):
+        raise bad("RATE_FRAME", "expected REF_FRAME_A or REF_FRAME_B")
     if "EULER_ROT_SEQ" in seen:
-        raise bad("EULER_ROT_SEQ", "only with Euler-angle attitude types, which this reader does not read")
+        raise bad(
+            "EULER_ROT_SEQ",
+            "QUATERNION/RATE rates may then be Euler-angle rates: refused, not guessed",
+        )
+    if swap:
+        raise bad("ATTITUDE_DIR", "B2A with QUATERNION/RATE leaves the rate's sense open: refused")
+    return seen[seen["RATE_FRAME"][0]][0]
+
+
+def _angvel_meta_v2(bad, seen, att, meta):
+    """AEM 2.0: ANGVEL_FRAME, given exactly with QUATERNION/ANGVEL, into ``meta``."""
+    if att == "QUATERNION/ANGVEL" and "ANGVEL_FRAME" not in seen:
+        raise bad("ANGVEL_FRAME", "mandatory with QUATERNION/ANGVEL")
+    if att != "QUATERNION/ANGVEL" and "ANGVEL_FRAME" in seen:
+        raise bad("ANGVEL_FRAME", "only with QUATERNION/ANGVEL")
+    meta["rate_frame"] = seen.get("ANGVEL_FRAME", (None,))[0]
+
+
+def _check_interpolation(bad, seen):
     if ("INTERPOLATION_METHOD" in seen) != ("INTERPOLATION_DEGREE" in seen):
         key = "INTERPOLATION_DEGREE" if "INTERPOLATION_METHOD" in seen else "INTERPOLATION_METHOD"
         raise bad(key, "INTERPOLATION_METHOD and INTERPOLATION_DEGREE go together")
     if "INTERPOLATION_DEGREE" in seen and not re.fullmatch(r"[1-9]\d?", seen["INTERPOLATION_DEGREE"][0]):
         raise bad("INTERPOLATION_DEGREE", "expected an integer in 1..99")
-    t_ref = struct.get("t_s_epoch", seen["START_TIME"])[0]
-    meta["t_ref"] = t_ref
-    return meta
 
 
 def _read_data(rd, meta):

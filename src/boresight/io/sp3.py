@@ -224,6 +224,31 @@ def _header(path, lines):
             "not an SP3-c/d file: line 1 must start with '#c' or '#d'", path=path, line=1, text=lines[0]
         )
     l1 = _Line(path, 1, lines[0])
+    head = _line_1(l1)
+    l2 = _Line(path, 2, lines[1])
+    week, sow, mjd, frac = _line_2(l2, head)
+    plus, k = _plus_lines(path, lines, head["version"])
+    sats = _satellite_list(plus)
+    n_pp = 0
+    while k < len(lines) and lines[k][:2] == "++":
+        n_pp += 1
+        k += 1
+    if n_pp != len(plus):
+        raise ParseError(
+            f"expected {len(plus)} '++' accuracy lines (one per '+ ' line), got {n_pp}", path=path, line=k + 1
+        )
+    k = _descriptor_lines(path, lines, k, head)
+    comments = []
+    while k < len(lines) and lines[k][:2] == "/*":
+        comments.append(lines[k][2:].strip())
+        k += 1
+    head["satellites"], head["comments"] = tuple(sats), tuple(comments)
+    head["start"] = _start_of_lines_1_2(l1, l2, head["time_system"], week, sow, mjd, frac)
+    return head, k
+
+
+def _line_1(l1):
+    """Version, P/V flag, epoch count and the labels of line 1, as the start of the header dict."""
     version = l1.text[1]
     pv = l1.col(3, 3)
     if pv not in ("P", "V"):
@@ -234,7 +259,11 @@ def _header(path, lines):
     head["orbit_type"], head["agency"] = l1.label(53, 55), l1.label(57, 60)
     if not head["coordinate_system"]:
         raise l1.err("missing coordinate system (columns 47-51)", "coordinate system")
-    l2 = _Line(path, 2, lines[1])
+    return head
+
+
+def _line_2(l2, head):
+    """GPS week, seconds of week, MJD and fraction of day of line 2; its epoch interval into ``head``."""
     if l2.col(1, 2) != "##":
         raise l2.err("line 2 must start with '##'")
     week = l2.uint(4, 7, "GPS week", 0, 9999)
@@ -244,6 +273,11 @@ def _header(path, lines):
         raise l2.err("epoch interval must be positive", "epoch interval")
     mjd = l2.uint(40, 44, "MJD", 0, 99999)
     frac = l2.num(46, 60, "fractional day", 1.0)
+    return week, sow, mjd, frac
+
+
+def _plus_lines(path, lines, version):
+    """The '+ ' satellite-list lines after line 2, and the index of the line after them."""
     k = 2
     plus = []
     while k < len(lines) and lines[k][:2] == "+ ":
@@ -255,6 +289,11 @@ def _header(path, lines):
         raise plus[-1].err(f"SP3-c has exactly 5 '+ ' lines, got {len(plus)}")
     if len(plus) < 5:
         raise plus[-1].err(f"at least 5 '+ ' lines expected, got {len(plus)}")
+    return plus, k
+
+
+def _satellite_list(plus):
+    """The satellite ids of the '+ ' lines, in order; the unused cells must be empty or zero."""
     n_sat = plus[0].uint(4, 6, "number of satellites", 1, 17 * len(plus))
     sats = []
     for pl in plus:
@@ -267,14 +306,12 @@ def _header(path, lines):
                 sats.append(sid)
             elif cell.strip() not in ("0", "00", ""):
                 raise pl.err(f"more satellites listed than the declared {n_sat}", "satellite list")
-    n_pp = 0
-    while k < len(lines) and lines[k][:2] == "++":
-        n_pp += 1
-        k += 1
-    if n_pp != len(plus):
-        raise ParseError(
-            f"expected {len(plus)} '++' accuracy lines (one per '+ ' line), got {n_pp}", path=path, line=k + 1
-        )
+    return sats
+
+
+def _descriptor_lines(path, lines, k, head):
+    """The '%c', '%f', '%i' lines from ``lines[k]``: file type and time system into ``head``."""
+    first_c = k  # the first %c line: file type and time system
     for prefix in ("%c", "%c", "%f", "%f", "%i", "%i"):
         if k >= len(lines) or lines[k][:2] != prefix:
             raise ParseError(
@@ -283,7 +320,7 @@ def _header(path, lines):
                 line=k + 1,
                 text=lines[k] if k < len(lines) else None,
             )
-        if k == 2 + len(plus) + n_pp:  # the first %c line: file type and time system
+        if k == first_c:
             lc = _Line(path, k + 1, lines[k])
             head["file_type"] = lc.label(4, 5)
             ts = lc.label(10, 12)
@@ -295,12 +332,12 @@ def _header(path, lines):
                 )
             head["time_system"] = ts
         k += 1
-    comments = []
-    while k < len(lines) and lines[k][:2] == "/*":
-        comments.append(lines[k][2:].strip())
-        k += 1
-    head["satellites"], head["comments"] = tuple(sats), tuple(comments)
-    start = _calendar(l1, "start", head["time_system"])
+    return k
+
+
+def _start_of_lines_1_2(l1, l2, time_system, week, sow, mjd, frac):
+    """The start (y, mo, d, h, mi, s) of line 1, checked against the MJD and GPS week of line 2."""
+    start = _calendar(l1, "start", time_system)
     # line 2 states the same start as line 1: MJD + fraction, GPS week + seconds (calendar identities)
     mjd_date = _mjd_of(*start[:3])
     sod = start[3] * 3600.0 + start[4] * 60.0 + start[5]
@@ -308,8 +345,7 @@ def _header(path, lines):
         raise l2.err(f"MJD {mjd} + {frac!r} does not match the start of line 1", "MJD")
     if abs(week * 604800.0 + sow - ((mjd_date - _MJD_GPS_ZERO) * SECONDS_PER_DAY + sod)) > 1e-6:
         raise l2.err(f"GPS week {week} and seconds {sow!r} do not match the start of line 1", "GPS week")
-    head["start"] = start
-    return head, k
+    return start
 
 
 def read_sp3_file(path, *, check_epoch_count=True):
@@ -334,13 +370,44 @@ def read_sp3_file(path, *, check_epoch_count=True):
     """
     lines = _lines(path)
     head, body = _header(path, lines)
-    ts = head["time_system"]
-    sats = set(head["satellites"])
-    v_file = head["has_velocity"]
-    ep_fields, ep_line = [], []
-    sat, ep_idx, r, clk, v, rec_line, flags = [], [], [], [], [], [], []
-    seen = set()
-    expect_v = False  # a V line is due (V files)
+    rec, eof = _read_records(path, lines, body, head)
+    if eof is None:
+        raise ParseError("no 'EOF' line: truncated file?", path=path, line=len(lines), text=lines[-1])
+    if not rec.ep_line:
+        raise ParseError("no epoch lines", path=path, line=eof)
+    if check_epoch_count and len(rec.ep_line) != head["n_epochs"]:
+        raise ParseError(
+            f"line 1 declares {head['n_epochs']} epochs, the file has {len(rec.ep_line)}",
+            path=path,
+            line=1,
+            field="number of epochs",
+        )
+    if tuple(rec.ep_fields[0]) != tuple(head["start"]):
+        raise ParseError(
+            "the first epoch differs from the start time of line 1",
+            path=path,
+            line=rec.ep_line[0],
+            text=lines[rec.ep_line[0] - 1],
+        )
+    return _sp3_file(path, head, rec)
+
+
+class _Records:
+    """The epoch lines and P/V records of an SP3 body as read so far, one list entry each."""
+
+    def __init__(self, head):
+        self.time_system = head["time_system"]
+        self.satellites = set(head["satellites"])
+        self.has_velocity = head["has_velocity"]
+        self.ep_fields, self.ep_line = [], []
+        self.sat, self.ep_idx, self.r, self.clk, self.v, self.line, self.flags = [], [], [], [], [], [], []
+        self.seen = set()  # the satellites of the current epoch
+        self.expect_v = False  # a V line is due (V files)
+
+
+def _read_records(path, lines, body, head):
+    """The records from ``lines[body]`` on; returns them and the line number of 'EOF' (None if none)."""
+    rec = _Records(head)
     last_kind = None
     eof = None
     for k in range(body, len(lines)):
@@ -354,97 +421,98 @@ def read_sp3_file(path, *, check_epoch_count=True):
             eof = k + 1
             continue
         kind = t[:2] if t[:2] in ("EP", "EV") else t[:1]
-        if kind not in ("V", "EP") and expect_v:
-            raise ln.err(f"expected the velocity line 'V{sat[-1]}' after the position line {rec_line[-1]}")
-        if kind == "*":
-            if t[:3] != "*  ":
-                raise ln.err("an epoch line starts with '*  '")
-            ep_fields.append(_calendar(ln, "epoch", ts))
-            ep_line.append(k + 1)
-            seen = set()
-        elif kind == "P":
-            if not ep_line:
-                raise ln.err("position record before the first epoch line")
-            if len(t.rstrip()) < 60:
-                raise ln.err("position record shorter than its clock field (columns 47-60)")
-            sid = _sat_id(t[1:4], ln, "satellite")
-            if sid not in sats:
-                raise ln.err(f"satellite {sid} is not in the header's list", "satellite")
-            if sid in seen:
-                raise ln.err(f"satellite {sid} given twice in the epoch of line {ep_line[-1]}", "satellite")
-            seen.add(sid)
-            sat.append(sid)
-            ep_idx.append(len(ep_line) - 1)
-            r.append([ln.num(a, a + 13, f"{c} (km)", _MAX_KM) for a, c in ((5, "x"), (19, "y"), (33, "z"))])
-            clk.append(ln.num(47, 60, "clock (us)", _MAX_KM))
-            flags.append(t[74:80].ljust(6))
-            rec_line.append(k + 1)
-            v.append([np.nan] * 3)
-            expect_v = v_file
-        elif kind == "V":
-            if not (v_file and expect_v):
-                raise ln.err("velocity line without its position line (or in a 'P' file)")
-            if len(t.rstrip()) < 46:
-                raise ln.err("velocity record shorter than its z field (columns 33-46)")
-            if _sat_id(t[1:4], ln, "satellite") != sat[-1]:
-                raise ln.err(f"velocity line for another satellite than the position line {rec_line[-1]}")
-            v[-1] = [
-                ln.num(a, a + 13, f"v{c} (dm/s)", _MAX_DM_S) for a, c in ((5, "x"), (19, "y"), (33, "z"))
-            ]
-            expect_v = False
-        elif kind == "EP":
-            if last_kind != "P":
-                raise ln.err("'EP' correlation line not directly after a position line")
-        elif kind == "EV":
-            if last_kind != "V":
-                raise ln.err("'EV' correlation line not directly after a velocity line")
-        else:
-            raise ln.err("unknown record: expected '*', 'P', 'EP', 'V', 'EV' or 'EOF'")
+        if kind not in ("V", "EP") and rec.expect_v:
+            raise ln.err(
+                f"expected the velocity line 'V{rec.sat[-1]}' after the position line {rec.line[-1]}"
+            )
+        _record(ln, kind, last_kind, rec)
         last_kind = kind
-    if expect_v:
-        raise ParseError("the last position line has no velocity line", path=path, line=rec_line[-1])
-    if eof is None:
-        raise ParseError("no 'EOF' line: truncated file?", path=path, line=len(lines), text=lines[-1])
-    if not ep_line:
-        raise ParseError("no epoch lines", path=path, line=eof)
-    if check_epoch_count and len(ep_line) != head["n_epochs"]:
-        raise ParseError(
-            f"line 1 declares {head['n_epochs']} epochs, the file has {len(ep_line)}",
-            path=path,
-            line=1,
-            field="number of epochs",
-        )
-    if tuple(ep_fields[0]) != tuple(head["start"]):
-        raise ParseError(
-            "the first epoch differs from the start time of line 1",
-            path=path,
-            line=ep_line[0],
-            text=lines[ep_line[0] - 1],
-        )
-    r_arr = np.array(r, dtype=np.float64).reshape(-1, 3)
+    if rec.expect_v:
+        raise ParseError("the last position line has no velocity line", path=path, line=rec.line[-1])
+    return rec, eof
+
+
+def _record(ln, kind, last_kind, rec):
+    """Read one body line of kind '*', 'P', 'V', 'EP' or 'EV' into ``rec``."""
+    if kind == "*":
+        if ln.text[:3] != "*  ":
+            raise ln.err("an epoch line starts with '*  '")
+        rec.ep_fields.append(_calendar(ln, "epoch", rec.time_system))
+        rec.ep_line.append(ln.k)
+        rec.seen = set()
+    elif kind == "P":
+        _position_record(ln, rec)
+    elif kind == "V":
+        _velocity_record(ln, rec)
+    elif kind == "EP":
+        if last_kind != "P":
+            raise ln.err("'EP' correlation line not directly after a position line")
+    elif kind == "EV":
+        if last_kind != "V":
+            raise ln.err("'EV' correlation line not directly after a velocity line")
+    else:
+        raise ln.err("unknown record: expected '*', 'P', 'EP', 'V', 'EV' or 'EOF'")
+
+
+def _position_record(ln, rec):
+    t = ln.text
+    if not rec.ep_line:
+        raise ln.err("position record before the first epoch line")
+    if len(t.rstrip()) < 60:
+        raise ln.err("position record shorter than its clock field (columns 47-60)")
+    sid = _sat_id(t[1:4], ln, "satellite")
+    if sid not in rec.satellites:
+        raise ln.err(f"satellite {sid} is not in the header's list", "satellite")
+    if sid in rec.seen:
+        raise ln.err(f"satellite {sid} given twice in the epoch of line {rec.ep_line[-1]}", "satellite")
+    rec.seen.add(sid)
+    rec.sat.append(sid)
+    rec.ep_idx.append(len(rec.ep_line) - 1)
+    rec.r.append([ln.num(a, a + 13, f"{c} (km)", _MAX_KM) for a, c in ((5, "x"), (19, "y"), (33, "z"))])
+    rec.clk.append(ln.num(47, 60, "clock (us)", _MAX_KM))
+    rec.flags.append(t[74:80].ljust(6))
+    rec.line.append(ln.k)
+    rec.v.append([np.nan] * 3)
+    rec.expect_v = rec.has_velocity
+
+
+def _velocity_record(ln, rec):
+    t = ln.text
+    if not (rec.has_velocity and rec.expect_v):
+        raise ln.err("velocity line without its position line (or in a 'P' file)")
+    if len(t.rstrip()) < 46:
+        raise ln.err("velocity record shorter than its z field (columns 33-46)")
+    if _sat_id(t[1:4], ln, "satellite") != rec.sat[-1]:
+        raise ln.err(f"velocity line for another satellite than the position line {rec.line[-1]}")
+    rec.v[-1] = [ln.num(a, a + 13, f"v{c} (dm/s)", _MAX_DM_S) for a, c in ((5, "x"), (19, "y"), (33, "z"))]
+    rec.expect_v = False
+
+
+def _sp3_file(path, head, rec):
+    r_arr = np.array(rec.r, dtype=np.float64).reshape(-1, 3)
     return SP3File(
         path=str(path),
         version=head["version"],
-        has_velocity=v_file,
+        has_velocity=head["has_velocity"],
         n_epochs_declared=head["n_epochs"],
         data_used=head["data_used"],
         coordinate_system=head["coordinate_system"],
         orbit_type=head["orbit_type"],
         agency=head["agency"],
         file_type=head["file_type"],
-        time_system=ts,
+        time_system=head["time_system"],
         interval_s=head["interval_s"],
         satellites=head["satellites"],
         comments=head["comments"],
-        epoch_fields=frozen_array(np.array(ep_fields, dtype=np.float64).reshape(-1, 6)),
-        epoch_line=frozen_array(np.array(ep_line, dtype=np.int64)),
-        sat=frozen_array(np.array(sat, dtype="<U3")),
-        epoch_index=frozen_array(np.array(ep_idx, dtype=np.int64)),
+        epoch_fields=frozen_array(np.array(rec.ep_fields, dtype=np.float64).reshape(-1, 6)),
+        epoch_line=frozen_array(np.array(rec.ep_line, dtype=np.int64)),
+        sat=frozen_array(np.array(rec.sat, dtype="<U3")),
+        epoch_index=frozen_array(np.array(rec.ep_idx, dtype=np.int64)),
         r_km=frozen_array(r_arr),
-        clock_us=frozen_array(np.array(clk, dtype=np.float64)),
-        v_dm_s=frozen_array(np.array(v, dtype=np.float64).reshape(-1, 3)),
-        line=frozen_array(np.array(rec_line, dtype=np.int64)),
-        flags=frozen_array(np.array(flags, dtype="<U6")),
+        clock_us=frozen_array(np.array(rec.clk, dtype=np.float64)),
+        v_dm_s=frozen_array(np.array(rec.v, dtype=np.float64).reshape(-1, 3)),
+        line=frozen_array(np.array(rec.line, dtype=np.int64)),
+        flags=frozen_array(np.array(rec.flags, dtype="<U6")),
     )
 
 
