@@ -198,11 +198,18 @@ def read_telescope_stars(
         header.values["mag_band"],
         cols,
         stages,
-        sort=sort,
-        dedupe=dedupe,
-        strict=strict,
-        edge_tolerance_px=edge_tolerance_px,
+        _ReadOptions(sort, dedupe, strict, edge_tolerance_px),
     )
+
+
+@dataclass(frozen=True)
+class _ReadOptions:
+    """The reader's keyword options, as :func:`read_telescope_stars` documents them."""
+
+    sort: bool
+    dedupe: bool
+    strict: bool
+    edge_tolerance_px: float
 
 
 def _validate(
@@ -220,17 +227,15 @@ def _validate(
     mag_band,
     cols,
     stages,
+    opts,
     *,
-    sort,
-    dedupe,
-    strict,
-    edge_tolerance_px,
     bad_time=None,
     conversions=(),
     fields=None,
 ):
     """The record-level checks, order, repeats and accounting of one telescope file (module docstring);
-    ``drift`` or ``mag`` None: the column is absent (a mapped file)."""
+    ``drift`` or ``mag`` None: the column is absent (a mapped file); ``opts`` a :class:`_ReadOptions`."""
+    sort, dedupe, strict, edge_tolerance_px = opts.sort, opts.dedupe, opts.strict, opts.edge_tolerance_px
     bad = RecordDefects(path, lines, line_no, t, TELESCOPE_REASONS, strict=strict, fields=fields)
     if bad_time is not None:
         bad.check(bad_time, "bad_time", "t_s", "invalid date-time (a field out of range)", with_time=False)
@@ -402,10 +407,7 @@ def read_telescope_stars_mapped(
         smap.mag_band or "",
         cols,
         tdi_stages,
-        sort=sort,
-        dedupe=dedupe,
-        strict=strict,
-        edge_tolerance_px=edge_tolerance_px,
+        _ReadOptions(sort, dedupe, strict, edge_tolerance_px),
         bad_time=tab.bad_time if iso else None,
         conversions=tuple(conv),
         fields=dict(c),
