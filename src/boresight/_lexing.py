@@ -417,12 +417,6 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
     if kind != "a regular file":
         what = "no such file" if kind == "missing" else f"it is {kind}, not a regular file"
         raise ParseError(f"cannot read file: {what}", path=path)
-    ncol = len(names)
-    num = f"{NUM}|[+-]?(?i:nan|inf|infinity)" if nonfinite else NUM
-    rx = re.compile(",".join(f"(?:{INT})" if c == "i" else f"(?:{num})" for c in kinds))
-    fcols = [j for j, c in enumerate(kinds) if c == "f"]
-    icols = [j for j, c in enumerate(kinds) if c == "i"]
-    head = []
     try:
         size = path.stat().st_size
         if size > cap:
@@ -432,104 +426,124 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
                 path=path,
             )
         with open(path, "rb") as fh:
-            seen_text = False
-            while True:  # the header block and the column line, one line at a time
-                raw = fh.readline(MAX_LINE + 3)
-                if not head and raw.startswith(_BOM):
-                    raw = raw[3:]
-                if not raw:
-                    if not seen_text:
-                        raise ParseError(
-                            "empty file (expected a '#' header block, a column line and records)", path=path
-                        )
-                    raise ParseError("no column line after the '#' header block", path=path, line=len(head))
-                n = len(head) + 1
-                if not raw.endswith(b"\n"):
-                    if len(raw) > MAX_LINE + 1:
-                        raise ParseError(f"line longer than {MAX_LINE} characters", path=path, line=n)
-                    if not seen_text and not raw.strip() and not fh.read(1):
-                        raise ParseError(
-                            "empty file (expected a '#' header block, a column line and records)", path=path
-                        )
-                    raise ParseError(
-                        "the last line has no line end: truncated file? (complete the record and end it "
-                        "with a newline)",
-                        path=path,
-                        line=n,
-                        text=decode_utf8(path, raw, first_line=n, strip_bom=False)[:MAX_LINE],
-                    )
-                text = _line_checks(path, decode_utf8(path, raw, first_line=n, strip_bom=False), n)[:-1]
-                seen_text = seen_text or bool(text.strip())
-                head.append(text)
-                s = text.strip()
-                if s and not s.startswith("#"):
-                    break
-                if len(head) > HEADER_MAX_LINES:
-                    raise ParseError(f"more than {HEADER_MAX_LINES} header lines", path=path, line=n)
+            head = _read_head_lines(path, fh)
             header, k = parse_header(path, head, known, required)
             lines = FileLines(path, head)
             checked = header_checks(header, k, lines)
-            first = len(head) + 1  # line number of the first record
             decl = header.values.get("records", "")
-            cap_rows = size // (2 * ncol) + 1  # a record has at least 2 bytes a field
+            cap_rows = size // (2 * len(names)) + 1  # a record has at least 2 bytes a field
             n_alloc = min(int(decl), cap_rows) if re.fullmatch(r"\d{1,12}", decl) else 1024
-            floats = np.empty((n_alloc, len(fcols)))
-            ints = np.empty((n_alloc, len(icols)), np.int64)
-            n = 0
-            rest = b""
-            while True:
-                block = fh.read(_BLOCK_BYTES)
-                if not block:
-                    break
-                data = rest + block
-                cut = data.rfind(b"\n") + 1
-                rest = data[cut:]
-                if len(rest) > MAX_LINE + 1:
-                    raise ParseError(
-                        f"line longer than {MAX_LINE} characters",
-                        path=path,
-                        line=first,
-                        text=decode_utf8(path, rest[:80], first_line=first, strip_bom=False)[:80],
-                    )
-                if not cut:
-                    continue
-                text = _line_checks(
-                    path, decode_utf8(path, data[:cut], first_line=first, strip_bom=False), first
-                )
-                del data
-                body = text.split("\n")
-                body.pop()
-                if not all(map(rx.fullmatch, body)):
-                    j = next(j for j, ln in enumerate(body) if rx.fullmatch(ln) is None)
-                    _diagnose(path, first + j, body[j], names, kinds, nonfinite)
-                n_lines = len(body)
-                del body
-                with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    arr = np.loadtxt(io.StringIO(text), delimiter=",", comments=None, ndmin=2)
-                del text
-                if n + n_lines > floats.shape[0]:  # more records than declared: grow (an error later)
-                    grow = max(n + n_lines, 2 * floats.shape[0])
-                    floats = np.concatenate([floats[:n], np.empty((grow - n, len(fcols)))])
-                    ints = np.concatenate([ints[:n], np.empty((grow - n, len(icols)), np.int64)])
-                floats[n : n + n_lines] = arr[:, fcols]
-                ints[n : n + n_lines] = arr[:, icols]
-                n += n_lines
-                first += n_lines
-                del arr
-            if rest:
-                raise ParseError(
-                    "the last line has no line end: truncated file? (complete the record and end it with a "
-                    "newline)",
-                    path=path,
-                    line=first,
-                    text=decode_utf8(path, rest, first_line=first, strip_bom=False)[:MAX_LINE],
-                )
+            floats, ints = _read_records(path, fh, len(head) + 1, n_alloc, names, kinds, nonfinite)
     except OSError as exc:
         raise ParseError(f"cannot read file: {exc.strerror or exc}", path=path) from None
-    floats, ints = floats[:n], ints[:n]
+    n = floats.shape[0]
     line_no = np.arange(len(head) + 1, len(head) + 1 + n, dtype=np.int64)
     return checked, header, lines, floats, ints, line_no
+
+
+def _read_head_lines(path, fh):
+    """The lines of the '#' header block and the column line of the open binary file ``fh``."""
+    head = []
+    seen_text = False
+    while True:  # the header block and the column line, one line at a time
+        raw = fh.readline(MAX_LINE + 3)
+        if not head and raw.startswith(_BOM):
+            raw = raw[3:]
+        if not raw:
+            if not seen_text:
+                raise ParseError(
+                    "empty file (expected a '#' header block, a column line and records)", path=path
+                )
+            raise ParseError("no column line after the '#' header block", path=path, line=len(head))
+        n = len(head) + 1
+        if not raw.endswith(b"\n"):
+            _unended_head_line(path, fh, raw, n, seen_text)
+        text = _line_checks(path, decode_utf8(path, raw, first_line=n, strip_bom=False), n)[:-1]
+        seen_text = seen_text or bool(text.strip())
+        head.append(text)
+        s = text.strip()
+        if s and not s.startswith("#"):
+            return head
+        if len(head) > HEADER_MAX_LINES:
+            raise ParseError(f"more than {HEADER_MAX_LINES} header lines", path=path, line=n)
+
+
+def _unended_head_line(path, fh, raw, n, seen_text):
+    """Raise the ParseError for header line ``n`` read without its line end: too long, or the last."""
+    if len(raw) > MAX_LINE + 1:
+        raise ParseError(f"line longer than {MAX_LINE} characters", path=path, line=n)
+    if not seen_text and not raw.strip() and not fh.read(1):
+        raise ParseError("empty file (expected a '#' header block, a column line and records)", path=path)
+    raise ParseError(
+        "the last line has no line end: truncated file? (complete the record and end it with a newline)",
+        path=path,
+        line=n,
+        text=decode_utf8(path, raw, first_line=n, strip_bom=False)[:MAX_LINE],
+    )
+
+
+def _read_records(path, fh, first, n_alloc, names, kinds, nonfinite):
+    """The float and integer columns of the records of ``fh`` from line ``first`` on, block by block.
+
+    Arrays are allocated for ``n_alloc`` records and grown if there are more.
+    """
+    num = f"{NUM}|[+-]?(?i:nan|inf|infinity)" if nonfinite else NUM
+    rx = re.compile(",".join(f"(?:{INT})" if c == "i" else f"(?:{num})" for c in kinds))
+    fcols = [j for j, c in enumerate(kinds) if c == "f"]
+    icols = [j for j, c in enumerate(kinds) if c == "i"]
+    floats = np.empty((n_alloc, len(fcols)))
+    ints = np.empty((n_alloc, len(icols)), np.int64)
+    n = 0
+    rest = b""
+    while block := fh.read(_BLOCK_BYTES):
+        data = rest + block
+        cut = data.rfind(b"\n") + 1
+        rest = data[cut:]
+        if len(rest) > MAX_LINE + 1:
+            raise ParseError(
+                f"line longer than {MAX_LINE} characters",
+                path=path,
+                line=first,
+                text=decode_utf8(path, rest[:80], first_line=first, strip_bom=False)[:80],
+            )
+        if not cut:
+            continue
+        text = _line_checks(path, decode_utf8(path, data[:cut], first_line=first, strip_bom=False), first)
+        del data
+        n_lines = text.count("\n")
+        arr = _block_values(path, text, first, rx, names, kinds, nonfinite)
+        del text
+        if n + n_lines > floats.shape[0]:  # more records than declared: grow (an error later)
+            grow = max(n + n_lines, 2 * floats.shape[0])
+            floats = np.concatenate([floats[:n], np.empty((grow - n, len(fcols)))])
+            ints = np.concatenate([ints[:n], np.empty((grow - n, len(icols)), np.int64)])
+        floats[n : n + n_lines] = arr[:, fcols]
+        ints[n : n + n_lines] = arr[:, icols]
+        n += n_lines
+        first += n_lines
+        del arr
+    if rest:
+        raise ParseError(
+            "the last line has no line end: truncated file? (complete the record and end it with a newline)",
+            path=path,
+            line=first,
+            text=decode_utf8(path, rest, first_line=first, strip_bom=False)[:MAX_LINE],
+        )
+    return floats[:n], ints[:n]
+
+
+def _block_values(path, text, first, rx, names, kinds, nonfinite):
+    """The (lines, columns) float array of the complete record lines ``text`` starting at line ``first``,
+    each checked against the record grammar ``rx`` first."""
+    body = text.split("\n")
+    body.pop()
+    if not all(map(rx.fullmatch, body)):
+        j = next(j for j, ln in enumerate(body) if rx.fullmatch(ln) is None)
+        _diagnose(path, first + j, body[j], names, kinds, nonfinite)
+    del body
+    with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.loadtxt(io.StringIO(text), delimiter=",", comments=None, ndmin=2)
 
 
 def ascii_lines(path, data, max_line):
