@@ -150,108 +150,133 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
         Any malformation or inconsistency, naming file, line, field and text.
     """
     lines = read_lines(path)
-    header, header_line = {}, {}
-    segments = []
-    state = "header"
-    seg = None
-    n_cov = 0
-    n_comment = 0
-    first_keyword = True
+    rd = _OemLines(path)
     for k, ln in enumerate(lines, start=1):
-        s = ln.strip()
-        if not s:
-            continue
-        if s.startswith("COMMENT") and (len(s) == 7 or s[7] in " \t"):
-            n_comment += 1
-            continue
-        if state == "cov":
-            if s == "COVARIANCE_STOP":
-                state = "data"
-            elif s.split("=")[0].strip() == "EPOCH":
-                n_cov += 1
-            continue
-        kv = _KVN.match(s)
-        if state == "header":
-            if s == "META_START":
-                _require(header, ("CCSDS_OEM_VERS", "CREATION_DATE", "ORIGINATOR"), path, k, "header")
-                seg = _new_segment(k)
-                state = "meta"
-                continue
-            if kv is None:
-                raise ParseError("expected 'KEYWORD = value' in the header", path=path, line=k, text=ln)
-            key, value = kv[1], kv[2]
-            if key not in _OEM_HEADER_KEYS:
-                raise ParseError("unknown header keyword", path=path, line=k, field=key, text=ln)
-            if first_keyword and key != "CCSDS_OEM_VERS":
-                raise ParseError(
-                    "the first keyword must be CCSDS_OEM_VERS", path=path, line=k, field=key, text=ln
-                )
-            first_keyword = False
-            if key == "CCSDS_OEM_VERS" and value not in ("2.0", "3.0"):
-                raise ParseError(
-                    f"unsupported OEM version {value!r} (2.0 and 3.0 are read)",
-                    path=path,
-                    line=k,
-                    field=key,
-                    text=ln,
-                )
-            store_once(header, header_line, key, value, path=path, line=k, text=ln)
-            continue
-        if state == "meta":
-            if s == "META_STOP":
-                _require(seg["meta"], _OEM_META_MANDATORY, path, k, "META block")
-                _check_meta(seg, segments, path)
-                state = "data"
-                continue
-            if kv is None:
-                raise ParseError("expected 'KEYWORD = value' in the META block", path=path, line=k, text=ln)
-            key, value = kv[1], kv[2]
-            if key not in _OEM_META_MANDATORY and key not in _OEM_META_OPTIONAL:
-                raise ParseError("unknown META keyword", path=path, line=k, field=key, text=ln)
-            store_once(seg["meta"], seg["meta_line"], key, value, path=path, line=k, text=ln)
-            continue
-        # state == "data"
-        if s == "COVARIANCE_START":
-            state = "cov"
-            continue
-        if s == "META_START":
-            segments.append(seg)
-            seg = _new_segment(k)
-            state = "meta"
-            continue
-        if "=" in s or s in ("META_STOP", "COVARIANCE_STOP"):
-            raise ParseError(
-                "keyword not allowed in a data block (expected 'epoch x y z x_dot y_dot z_dot')",
-                path=path,
-                line=k,
-                text=ln,
-            )
-        toks = s.split()
-        if len(toks) not in (7, 10):
-            raise ParseError(
-                f"expected 7 values (epoch, x y z [km], x_dot y_dot z_dot [km/s]) or 10, got {len(toks)}",
-                path=path,
-                line=k,
-                text=ln,
-            )
-        ep = _oem_epoch_fields(toks[0], path=path, line=k, field="EPOCH", raw=ln)
-        bounds = (MAX_POS_M / 1e3,) * 3 + (MAX_VEL_M_S / 1e3,) * 6
-        vals = [
-            parse_number(tok, path=path, line=k, field=name, text=ln, bound=b)
-            for tok, name, b in zip(toks[1:], _OEM_FIELDS[1:], bounds, strict=False)
-        ]
-        seg["rows"].append((ep, vals[:6]))
-        seg["lines"].append(k)
-        seg["texts"].append(ln)
-    if state != "data":
+        rd.line(k, ln)
+    if rd.state != "data":
         where = {
             "header": "no META_START block",
             "meta": "missing META_STOP",
             "cov": "missing COVARIANCE_STOP",
         }
-        raise ParseError(f"file ends early: {where[state]}", path=path, line=len(lines))
-    segments.append(seg)
-    return _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment)
+        raise ParseError(f"file ends early: {where[rd.state]}", path=path, line=len(lines))
+    rd.segments.append(rd.seg)
+    return _oem_table(rd.header, rd.segments, path, nodes, max_gap_s, rd.n_cov, rd.n_comment)
+
+
+class _OemLines:
+    """The OEM as read line by line: the state ('header', 'meta', 'data', 'cov'), the header, the
+    segments read so far and the current one, and the counts of covariance blocks and comments."""
+
+    def __init__(self, path):
+        self.path = path
+        self.header, self.header_line = {}, {}
+        self.segments = []
+        self.state = "header"
+        self.seg = None
+        self.n_cov = 0
+        self.n_comment = 0
+        self.first_keyword = True
+
+    def line(self, k, ln):
+        """Read line ``k`` (text ``ln``) in the current state."""
+        s = ln.strip()
+        if not s:
+            return
+        if s.startswith("COMMENT") and (len(s) == 7 or s[7] in " \t"):
+            self.n_comment += 1
+        elif self.state == "cov":
+            if s == "COVARIANCE_STOP":
+                self.state = "data"
+            elif s.split("=")[0].strip() == "EPOCH":
+                self.n_cov += 1
+        elif self.state == "header":
+            self._header_line(k, ln, s)
+        elif self.state == "meta":
+            self._meta_line(k, ln, s)
+        else:
+            self._data_line(k, ln, s)
+
+    def _header_line(self, k, ln, s):
+        path = self.path
+        if s == "META_START":
+            _require(self.header, ("CCSDS_OEM_VERS", "CREATION_DATE", "ORIGINATOR"), path, k, "header")
+            self.seg = _new_segment(k)
+            self.state = "meta"
+            return
+        kv = _KVN.match(s)
+        if kv is None:
+            raise ParseError("expected 'KEYWORD = value' in the header", path=path, line=k, text=ln)
+        key, value = kv[1], kv[2]
+        if key not in _OEM_HEADER_KEYS:
+            raise ParseError("unknown header keyword", path=path, line=k, field=key, text=ln)
+        if self.first_keyword and key != "CCSDS_OEM_VERS":
+            raise ParseError(
+                "the first keyword must be CCSDS_OEM_VERS", path=path, line=k, field=key, text=ln
+            )
+        self.first_keyword = False
+        if key == "CCSDS_OEM_VERS" and value not in ("2.0", "3.0"):
+            raise ParseError(
+                f"unsupported OEM version {value!r} (2.0 and 3.0 are read)",
+                path=path,
+                line=k,
+                field=key,
+                text=ln,
+            )
+        store_once(self.header, self.header_line, key, value, path=path, line=k, text=ln)
+
+    def _meta_line(self, k, ln, s):
+        path, seg = self.path, self.seg
+        if s == "META_STOP":
+            _require(seg["meta"], _OEM_META_MANDATORY, path, k, "META block")
+            _check_meta(seg, self.segments, path)
+            self.state = "data"
+            return
+        kv = _KVN.match(s)
+        if kv is None:
+            raise ParseError("expected 'KEYWORD = value' in the META block", path=path, line=k, text=ln)
+        key, value = kv[1], kv[2]
+        if key not in _OEM_META_MANDATORY and key not in _OEM_META_OPTIONAL:
+            raise ParseError("unknown META keyword", path=path, line=k, field=key, text=ln)
+        store_once(seg["meta"], seg["meta_line"], key, value, path=path, line=k, text=ln)
+
+    def _data_line(self, k, ln, s):
+        if s == "COVARIANCE_START":
+            self.state = "cov"
+        elif s == "META_START":
+            self.segments.append(self.seg)
+            self.seg = _new_segment(k)
+            self.state = "meta"
+        elif "=" in s or s in ("META_STOP", "COVARIANCE_STOP"):
+            raise ParseError(
+                "keyword not allowed in a data block (expected 'epoch x y z x_dot y_dot z_dot')",
+                path=self.path,
+                line=k,
+                text=ln,
+            )
+        else:
+            _state_vector(self.path, self.seg, k, ln, s)
+
+
+def _state_vector(path, seg, k, ln, s):
+    """Append the data line ``k`` (epoch, position, velocity, optional acceleration) to ``seg``."""
+    toks = s.split()
+    if len(toks) not in (7, 10):
+        raise ParseError(
+            f"expected 7 values (epoch, x y z [km], x_dot y_dot z_dot [km/s]) or 10, got {len(toks)}",
+            path=path,
+            line=k,
+            text=ln,
+        )
+    ep = _oem_epoch_fields(toks[0], path=path, line=k, field="EPOCH", raw=ln)
+    bounds = (MAX_POS_M / 1e3,) * 3 + (MAX_VEL_M_S / 1e3,) * 6
+    vals = [
+        parse_number(tok, path=path, line=k, field=name, text=ln, bound=b)
+        for tok, name, b in zip(toks[1:], _OEM_FIELDS[1:], bounds, strict=False)
+    ]
+    seg["rows"].append((ep, vals[:6]))
+    seg["lines"].append(k)
+    seg["texts"].append(ln)
 
 
 def _new_segment(line):

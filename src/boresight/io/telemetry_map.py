@@ -174,6 +174,28 @@ def _stream(path, run_dir, name, table, defaults):
         raise _err(path, name, f"expected a table [{name}], got {type(table).__name__}")
     known = _ST_KEYS if name == "star_trackers" else _TEL_KEYS
     _unknown(path, table, known, where)
+    time, scale, epoch = _stream_time(path, table, defaults, where)
+    files, aem = _stream_files(path, run_dir, name, table, where)
+    cols = table.get("columns", {})
+    columns = _stream_columns(path, name, cols, where)
+    if name == "star_trackers" and files[0][0] is not None and "tracker" in cols:
+        raise _err(path, f"{where}columns.tracker", "one file per head has no head column: remove the key")
+    return StreamMap(
+        stream=name,
+        files=files,
+        columns=MappingProxyType(columns),
+        explicit=frozenset(cols),
+        time=time,
+        time_scale=scale,
+        epoch=epoch,
+        source=str(path),
+        aem=aem,
+        **_stream_options(path, name, table, where),
+    )
+
+
+def _stream_time(path, table, defaults, where):
+    """The time form, time scale and epoch of a stream (its own keys over the mapping's defaults)."""
     tdef = {**defaults, **{k: table[k] for k in _TIME_KEYS if k in table}}
     time = _choice(path, tdef, "time", ("iso", "seconds"), "seconds", where)
     scale = _choice(path, tdef, "time_scale", MAP_TIME_SCALES, "UTC", where)
@@ -185,6 +207,11 @@ def _stream(path, run_dir, name, table, defaults):
             file_epoch(epoch, scale)
         except InputError as exc:
             raise _err(path, f"{where}epoch", f"invalid epoch in {scale}: {exc}") from None
+    return time, scale, epoch
+
+
+def _stream_files(path, run_dir, name, table, where):
+    """The (head, path) files of a stream (head None: one file of all heads), and whether they are AEMs."""
     given = [k for k in ("file", "files", "aem") if k in table]
     if len(given) > 1:
         raise _err(
@@ -210,11 +237,13 @@ def _stream(path, run_dir, name, table, defaults):
             if not isinstance(f, str) or not f:
                 raise _err(path, f"{where}files.{head}", f"expected a file name, got {f!r}")
             out.append((str(head), run_dir / f))
-        files = tuple(out)
-    else:
-        f = _string(path, table, "file", where, default=f"{name}.csv")
-        files = ((None, run_dir / f),)
-    cols = table.get("columns", {})
+        return tuple(out), aem
+    f = _string(path, table, "file", where, default=f"{name}.csv")
+    return ((None, run_dir / f),), aem
+
+
+def _stream_columns(path, name, cols, where):
+    """The file column names of each canonical column (the quaternion: a tuple of four) from ``cols``."""
     if not isinstance(cols, dict):
         raise _err(path, f"{where}columns", 'expected a table [.columns] of canonical = "file name"')
     canon = _ST_COLUMNS if name == "star_trackers" else _TEL_COLUMNS
@@ -234,35 +263,26 @@ def _stream(path, run_dir, name, table, defaults):
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise _err(path, f"{where}columns", f"one file column for two canonical columns: {dup}")
-    if name == "star_trackers" and files[0][0] is not None and "tracker" in cols:
-        raise _err(path, f"{where}columns.tracker", "one file per head has no head column: remove the key")
-    kw = {}
-    if name == "star_trackers":
-        kw["quaternion_order"] = _choice(
+    return columns
+
+
+def _stream_options(path, name, table, where):
+    """The stream's own options: the quaternion convention of star trackers, the telescope's mag_band."""
+    if name != "star_trackers":
+        return {"mag_band": _string(path, table, "mag_band", where)}
+    return {
+        "quaternion_order": _choice(
             path, table, "quaternion_order", ("scalar-first", "scalar-last"), "scalar-first", where
-        )
-        kw["quaternion_maps"] = _choice(
+        ),
+        "quaternion_maps": _choice(
             path,
             table,
             "quaternion_maps",
             ("inertial-to-head", "head-to-inertial"),
             "inertial-to-head",
             where,
-        )
-    else:
-        kw["mag_band"] = _string(path, table, "mag_band", where)
-    return StreamMap(
-        stream=name,
-        files=files,
-        columns=MappingProxyType(columns),
-        explicit=frozenset(cols),
-        time=time,
-        time_scale=scale,
-        epoch=epoch,
-        source=str(path),
-        aem=aem,
-        **kw,
-    )
+        ),
+    }
 
 
 def file_epoch(text, scale):
