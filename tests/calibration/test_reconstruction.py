@@ -14,7 +14,7 @@ import pytest
 
 from boresight.attitude import compose, conj, dcm_from_quat, quat_from_rotvec, rotate, rotvec_from_quat
 from boresight.attitude.error_angles import tilt_and_twist
-from boresight.calibration.reconstruction import query_times, reconstruct_attitude
+from boresight.calibration.reconstruction import DeclaredErrors, query_times, reconstruct_attitude
 from boresight.constants import ARCSEC
 from boresight.errors import DataRangeError, InputError
 from boresight.frames.geodesy import geodetic_from_itrs
@@ -255,9 +255,10 @@ def test_declared_slow_errors_and_time_tags_enter_through_the_actual_fusion(runs
 
     def rec(q_TI=None, **kw):
         q = [x.q_TI for x in h] if q_TI is None else q_TI
+        declared = DeclaredErrors(**kw)
         return reconstruct_attitude(
             [x.t_s for x in h], q, [x.use for x in h], run.q_TA, run.sc, run.sr, run.tr["q_VA"],
-            np.zeros((3, 3)), t_q, head_ids=run.ids, **kw,
+            np.zeros((3, 3)), t_q, head_ids=run.ids, declared=declared,
         )  # fmt: skip
 
     base = rec()
@@ -300,7 +301,7 @@ def test_head_mount_errors_enter_through_the_fusion_weights(runs):
     def rec(J):
         return reconstruct_attitude(
             [x.t_s for x in h], [x.q_TI for x in h], [x.use for x in h], run.q_TA, run.sc, run.sr,
-            run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, cov_VT_joint=J,
+            run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, declared=DeclaredErrors(cov_VT_joint=J),
         )  # fmt: skip
 
     same = rec(np.kron(np.ones((H, H)), P))
@@ -308,9 +309,10 @@ def test_head_mount_errors_enter_through_the_fusion_weights(runs):
     J = np.zeros((3 * H, 3 * H))
     J[:3, :3] = P
     one = rec(J)
+    head0 = DeclaredErrors(slow_error_sigma=[1.0] + [0.0] * (H - 1))
     slow = reconstruct_attitude(
         [x.t_s for x in h], [x.q_TI for x in h], [x.use for x in h], run.q_TA, run.sc, run.sr,
-        run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, slow_error_sigma=[1.0] + [0.0] * (H - 1),
+        run.tr["q_VA"], np.zeros((3, 3)), t_q, head_ids=run.ids, declared=head0,
     )  # fmt: skip
     # head 0's isotropic unit slow error gives C_VA F_0 F_0ᵀ C_VAᵀ: the same F'_0, so traces agree
     # when J_00 is isotropic too

@@ -72,7 +72,7 @@ from .attitude_errors import SmoothedAttitudeErrors, local_hat, savgol_hat_rows
 from .cluster_model import FUSION_FALSE_ALARM, fuse_calibrated_heads
 from .cluster_systematics import fusion_weights
 
-__all__ = ["Reconstruction", "query_times", "reconstruct_attitude"]
+__all__ = ["DeclaredErrors", "Reconstruction", "query_times", "reconstruct_attitude"]
 
 
 @dataclass(frozen=True)
@@ -186,6 +186,29 @@ def _cluster_cov(t, P, window, order, max_gap, tq, seg_of_query, slices, extrapo
     return out
 
 
+@dataclass(frozen=True)
+class DeclaredErrors:
+    """What the reconstruction is told about the heads beyond their white noise.
+
+    Attributes
+    ----------
+    slow_error_sigma, time_tag_sigma : float or array_like, shape (H,)
+        Declared 1σ per head of the slow errors [rad, per axis] and of the head's own time-tag
+        offset [s], Eq. (R2) (0: not declared).
+    time_tag_common_sigma : float
+        Declared 1σ [s] of a time-tag offset common to all heads.
+    cov_VT_joint : array_like, shape (3H, 3H), optional
+        The calibration's joint covariance of the q_VT_p of the heads, in their order [rad², V axes]
+        (:class:`~boresight.calibration.alignment.HeadRotations`): the head-mount errors enter by
+        Eq. (R3), which replaces ``cov_VA``.
+    """
+
+    slow_error_sigma: object = 0.0
+    time_tag_sigma: object = 0.0
+    time_tag_common_sigma: float = 0.0
+    cov_VT_joint: object = None
+
+
 def _systematic_cov(F, omega_A, slow_sigma, tt_sigma, tt_common_sigma):
     """P_s (K, 3, 3) of Eq. (R2) from the fusion weights F (H, K, 3, 3) and the rate ω (K, 3) [A axes]."""
     H = F.shape[0]
@@ -232,10 +255,7 @@ def reconstruct_attitude(
     window=121,
     order=3,
     default_step_s=1.0,
-    slow_error_sigma=0.0,
-    time_tag_sigma=0.0,
-    time_tag_common_sigma=0.0,
-    cov_VT_joint=None,
+    declared=None,
 ):
     """Telescope attitude q_VI(t), rate ω_VI_V(t) and a 3x3 covariance per sample (module docstring).
 
@@ -268,15 +288,9 @@ def reconstruct_attitude(
         Savitzky-Golay window [samples, odd] and degree of the cluster smoother (the calibration's).
     default_step_s : float
         Grid step [s] when ``t_query`` is None.
-    slow_error_sigma, time_tag_sigma : float or array_like, shape (H,)
-        Declared 1σ per head of the slow errors [rad, per axis] and of the head's own time-tag
-        offset [s], Eq. (R2) (0: not declared).
-    time_tag_common_sigma : float
-        Declared 1σ [s] of a time-tag offset common to all heads.
-    cov_VT_joint : array_like, shape (3H, 3H), optional
-        The calibration's joint covariance of the q_VT_p of these heads, in their order [rad², V axes]
-        (:class:`~boresight.calibration.alignment.HeadRotations`): the head-mount errors enter by
-        Eq. (R3), which replaces ``cov_VA``.
+    declared : DeclaredErrors, optional
+        The heads' declared slow errors and time tags (Eq. (R2)) and the calibration's q_VT_p joint
+        covariance (Eq. (R3)); default none of them.
 
     Returns
     -------
@@ -350,9 +364,10 @@ def reconstruct_attitude(
     cov_cluster = C_VA @ P_a @ C_VA.T
     nearest = np.clip(np.searchsorted(tk, tq), 0, tk.size - 1)  # the heads used at each query
     F = fusion_weights(q_TA, fused.used[:, keep][:, nearest], sigma_cross, sigma_roll)
-    P_s = _systematic_cov(F, omega_AI_A, slow_error_sigma, time_tag_sigma, time_tag_common_sigma)
+    dec = DeclaredErrors() if declared is None else declared
+    P_s = _systematic_cov(F, omega_AI_A, dec.slow_error_sigma, dec.time_tag_sigma, dec.time_tag_common_sigma)
     cov_systematic = C_VA @ P_s @ C_VA.T
-    P_align = cov_VA[None] if cov_VT_joint is None else _mount_cov(F, C_VA, cov_VT_joint)
+    P_align = cov_VA[None] if dec.cov_VT_joint is None else _mount_cov(F, C_VA, dec.cov_VT_joint)
     cov_V = P_align + cov_cluster + cov_systematic
     cov_V = 0.5 * (cov_V + np.swapaxes(cov_V, 1, 2))
     rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}

@@ -273,7 +273,7 @@ def _reconstruct_heads(
     heads, inst, q_VA, cov_VA, q_TA, settings, t_query, extrapolate_s, head_rotations=None
 ):
     """The reconstruction from validated heads (:class:`~boresight.io.readers.HeadData`); the exclusions."""
-    from ..calibration.reconstruction import reconstruct_attitude
+    from ..calibration.reconstruction import DeclaredErrors, reconstruct_attitude
 
     use, excluded = [], []
     for h in heads:
@@ -312,8 +312,7 @@ def _reconstruct_heads(
         max_rate=settings["max_rate_deg_s"] * DEG,
         window=int(settings["smoother_window"]),
         order=int(settings["smoother_order"]),
-        **_declared_systematics(inst, specs),
-        cov_VT_joint=J,
+        declared=DeclaredErrors(**_declared_systematics(inst, specs), cov_VT_joint=J),
     )
     return rec, tuple(excluded)
 

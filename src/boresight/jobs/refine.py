@@ -21,9 +21,9 @@ cold and the warm alignment over time, warm minus cold per axis with its σ), ``
 ``boresight-refine`` under the report convention header, :mod:`boresight.io.report`),
 ``alignment.apm`` with the warm q_VA (covariance in the ``boresight:`` comments) and its companion
 ``alignment.acm`` with the warm q_VA and the calibration's q_TA unchanged, so that ``boresight
-reconstruct RUN_DIR --calibration OUT_DIR`` restores the attitude with the warm alignment, and ``index.html`` (the report page of
-:func:`boresight.io.report.write_index_html`). All atomically, numbers exact; no clock is read
-(``creation_date`` defaults to the run epoch).
+reconstruct RUN_DIR --calibration OUT_DIR`` restores the attitude with the warm alignment, and
+``index.html`` (the report page of :func:`boresight.io.report.write_index_html`). All atomically,
+numbers exact; no clock is read (``creation_date`` defaults to the run epoch).
 
 Earth orientation: the surveyed points are Earth-fixed (ITRS), so their directions in I depend on
 UT1 − UTC and polar motion. ``eop`` (an IERS finals2000A or C04 file, or an
