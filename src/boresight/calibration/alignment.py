@@ -31,7 +31,6 @@ Estimators
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..attitude import canonical, compose, conj, dcm_from_quat, quat_from_rotvec, rotate, rotvec_from_quat
 from ..attitude.wahba import quest
@@ -39,7 +38,7 @@ from ..errors import InputError
 from .alignment_model import (
     TiltTwistSigmas,
     check_alignment_inputs,
-    measurement_covariance,
+    covariance_operator,
     symmetrize,
     systematic_rows,
     tangent_model,
@@ -185,15 +184,15 @@ def solve_alignment(
         nonlocal errors_e
         if dr is not None and errors is not None and errors_e is None:
             errors_e = cluster.errors(dr.t_e)
-        return measurement_covariance(G, sig, dcm_from_quat(q), errors, drift=dr, errors_e=errors_e)
+        return covariance_operator(G, sig, dcm_from_quat(q), errors, drift=dr, errors_e=errors_e)
 
     iterations = 0
     for iterations in range(1, int(n_iter) + 1):  # noqa: B007
         G, y, Gf, dr = linearise(q)
         if weighting == "gls":
             if factor is None:  # Σ depends on the geometry only to ~1e-5: built once
-                factor = sla.cho_factor(covariance(G, q, dr), lower=True)
-            SiG = sla.cho_solve(factor, Gf)
+                factor = covariance(G, q, dr)
+            SiG = factor.solve(Gf)
             delta = np.linalg.solve(Gf.T @ SiG, SiG.T @ y)
         else:
             WG = Gf / s2[:, None]
@@ -210,11 +209,10 @@ def solve_alignment(
             stacklevel=2,
         )
     G, y, Gf, dr = linearise(q)
-    Sigma = covariance(G, q, dr)
-    if factor is None:
-        factor = sla.cho_factor(Sigma, lower=True)
-    SiG = sla.cho_solve(factor, Gf)
-    chi2 = float(y @ sla.cho_solve(factor, y))
+    if factor is None:  # WLS: Σ at the final geometry, for the sandwich and χ²
+        factor = covariance(G, q, dr)
+    SiG = factor.solve(Gf)
+    chi2 = factor.quad(y)
     if weighting == "gls":
         cov = np.linalg.inv(Gf.T @ SiG)
         cov_naive = cov
@@ -223,7 +221,7 @@ def solve_alignment(
         WG = Gf / s2[:, None]
         Ainv = np.linalg.inv(Gf.T @ WG)
         cov_naive = Ainv
-        cov = Ainv @ (WG.T @ Sigma @ WG) @ Ainv
+        cov = Ainv @ (WG.T @ factor.matvec(WG)) @ Ainv
         gain = Ainv @ WG.T
     cross = None
     if errors is not None:  # error = truth − estimate = −gain (L z + n): Cov(e, z) = −gain L
@@ -313,10 +311,10 @@ def alignment_from_windows(windows, transits, cluster, *, weighting="cov", error
     Tf = T.transpose(1, 0, 2).reshape(3, 2 * use.size)
     if errors is None:
         errors = cluster.errors(t)
-    Sigma = measurement_covariance(G, sig, dcm_from_quat(q), errors)
-    cov = Tf @ Sigma @ Tf.T
+    Sigma = covariance_operator(G, sig, dcm_from_quat(q), errors)
+    cov = Sigma.sandwich(Tf)
     y = np.einsum("kia,ki->ka", tangent_model(p)[0], transits.u_V[use] - p).reshape(-1)
-    chi2 = float(y @ sla.cho_solve(sla.cho_factor(Sigma, lower=True), y))
+    chi2 = Sigma.quad(y)
     q = q if q[0] >= 0 else -q
     return AlignmentEstimate(
         q_VA=q,

@@ -35,10 +35,12 @@ from ..attitude.error_angles import tilt_twist_sigma
 from ..attitude.kinematics import skew
 from ..errors import InputError
 from .attitude_errors import ClusterAttitudeModel
+from .structured_covariance import StructuredCovariance
 from .transits import MatchedTransits
 
 __all__ = [
     "TiltTwistSigmas",
+    "covariance_operator",
     "measurement_covariance",
     "systematic_rows",
     "tangent_model",
@@ -80,8 +82,17 @@ def tangent_model(p_V):
     return E, G
 
 
+def covariance_operator(G, sigma, C_VA, errors, *, drift=None, errors_e=None):
+    """Σ of Eq. (A3) as a factored :class:`~.structured_covariance.StructuredCovariance` (solve,
+    product, ``Hᵀ Σ⁻¹ H``, log det) in O(K) memory; the arguments of :func:`measurement_covariance`,
+    the same terms."""
+    return StructuredCovariance.from_model(G, sigma, C_VA, errors, drift=drift, errors_e=errors_e)
+
+
 def measurement_covariance(G, sigma, C_VA, errors, *, drift=None, errors_e=None):
     """Dense Σ of Eq. (A3) (2K × 2K), or of the positions and drifts together (3K × 3K).
+
+    O(K²) memory: for small K and as the oracle of :func:`covariance_operator` (which the solves use).
 
     Parameters
     ----------

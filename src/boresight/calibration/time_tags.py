@@ -10,11 +10,10 @@ say about δt.
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..attitude import dcm_from_quat, rotate
 from ..errors import InputError
-from .alignment_model import check_alignment_inputs, measurement_covariance, tangent_model
+from .alignment_model import check_alignment_inputs, covariance_operator, tangent_model
 
 __all__ = ["TimeTagSensitivity", "time_tag_sensitivity"]
 
@@ -95,8 +94,7 @@ def time_tag_sensitivity(transits, cluster, q_VA, *, errors=None, observable_sig
     Gf = np.hstack([G.reshape(-1, 3), g])
     if errors is None:
         errors = cluster.errors(t)
-    factor = sla.cho_factor(measurement_covariance(G, sig, C_VA, errors), lower=True)
-    SiG = sla.cho_solve(factor, Gf)
+    SiG = covariance_operator(G, sig, C_VA, errors).solve(Gf)
     J = Gf.T @ SiG
     x = np.linalg.lstsq(J, SiG.T @ y, rcond=None)[0]
     try:
