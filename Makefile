@@ -31,8 +31,10 @@ accuracy: $(STAMP)
 	$(BIN)/boresight study run studies/accuracy-reference.toml -o accuracy-results/reference --workers 2
 	$(BIN)/boresight study report accuracy-results/reference
 
+# transits of bench_scaling: make bench BENCH_MAX_K=20000 (docs/performance.md)
+bench: BENCH_MAX_K ?= 500
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py --json bench-results/latest.json
+	$(BIN)/python benchmarks/run.py --max-k $(BENCH_MAX_K) --json bench-results/latest.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -85,10 +85,22 @@ def _gram_banded(W, d, lo, bw):
     return ab
 
 
+def _band_block(m, bw):
+    """Block size of :class:`_BandCholesky`: ``bw + 1``, or one dense block when the band is most of it."""
+    return m if m <= 3 * (bw + 1) else bw + 1
+
+
+def _chol_flops(m, bw):
+    """Flops of :class:`_BandCholesky` for size m and bandwidth bw (the side choice of Eq. (S1))."""
+    b = _band_block(m, bw)
+    return m**3 / 3.0 if b == m else 2.3 * m * b**2
+
+
 class _BandCholesky:
     """Cholesky factor of an SPD band matrix given in lower band storage (bw + 1, m).
 
-    Block tridiagonal with blocks of ``b = bw + 1`` (so that only neighbouring blocks couple): each
+    Block tridiagonal with blocks of ``b = bw + 1`` (so that only neighbouring blocks couple; one dense
+    block when ``m ≤ 3 b``): each
     step is a dense Cholesky, a triangular solve and a product of b × b blocks (BLAS 3), ~2.3 m b²
     flops in all; LAPACK's ``pbtrf`` does the same arithmetic an order of magnitude slower here.
     """
@@ -96,11 +108,11 @@ class _BandCholesky:
     def __init__(self, ab):
         bw = ab.shape[0] - 1
         m = ab.shape[1]
-        b = bw + 1
+        b = _band_block(m, bw)
         nb = -(-m // b)
         NB = nb * b
-        big = np.zeros((3 * b, NB))  # band rows at [b, 2b), zeros above and below
-        big[b : 2 * b, :m] = ab
+        big = np.zeros((3 * b, NB))  # band rows at [b, b + bw], zeros above and below
+        big[b : b + bw + 1, :m] = ab
         big[b, m:] = 1.0  # identity on the padding
         # element (r, c) of diagonal block i is big[b + r − c, i b + c] (zero above the diagonal), of
         # the block below it big[2b + r − c, i b + c]: strided views, no gather
@@ -255,10 +267,15 @@ class StructuredCovariance:
         order = np.argsort(lo, kind="stable")
         lo_s, hi_s = lo[order], np.maximum.accumulate(hi[order])
         bw_rows = int(np.max(np.searchsorted(lo_s, hi_s, side="right") - 1 - np.arange(n), initial=0))
-        if side is None:  # flops, the sparse-sparse product W Wᵀ weighted as ~100x slower than BLAS
+        if side is None:  # flops; the sparse products (W Wᵀ, W x) weighted as ~20x slower than BLAS
+            r = 0 if self.L is None else self.L.shape[1]
             nnz_col = np.bincount(W.indices, minlength=m).astype(np.float64)
-            cost_rows = 100.0 * float(nnz_col @ nnz_col) + n * (bw_rows + 1.0) ** 2
-            cost_samples = W.nnz * (bw_samples + 1.0) * 1.2 + m * (bw_samples + 1.0) ** 2
+            cost_rows = 20.0 * float(nnz_col @ nnz_col) + _chol_flops(n, bw_rows) + 4.0 * r * n * bw_rows
+            cost_samples = (
+                1.2 * W.nnz * (bw_samples + 1.0)
+                + _chol_flops(m, bw_samples)
+                + r * (4.0 * m * bw_samples + 40.0 * W.nnz)
+            )
             side = "samples" if cost_samples < cost_rows else "rows"
         if side == "samples":
             ab = _gram_banded(W, self.d, lo, min(bw_samples, m - 1))
