@@ -1,6 +1,7 @@
 """Scaling of simulate + calibrate with the number of transits K (``docs/performance.md``).
 
-The reference scenario ``paper-acac`` with the telescope's detection limit ``telescope.mag_limit``
+The reference scenario ``paper-acac`` (its cover opening 2 s late and closing 2 s early) with the
+telescope's detection limit ``telescope.mag_limit``
 and the synthetic faint stars (``catalog.faint_extension``, ``catalog.faint_mag_limit``) raised
 together, so that K grows with the star counts (:mod:`boresight.simulation.faint_stars`): about 50,
 500, 5 000 and 11 000 transits (the star-count law is tabulated to G = 16, which caps K near 11 600
@@ -49,6 +50,10 @@ from boresight.simulation import parse_scenario
 
 mag = json.loads(sys.argv[1])
 text = resources.files("boresight.simulation").joinpath("data", "paper-acac.toml").read_text("utf-8")
+# the cover opens 2 s late and closes 2 s early: with a dense sky some star is registered after the
+# scan's end (outside the simulated orbit table, which calibrate refuses) or accumulates from before
+# the first tracker sample (its drift row is then undefined): docs/performance.md
+text = text.replace("[[0.0, 100.0],", "[[2.0, 100.0],", 1).replace("[900.0, 1000.0]]", "[900.0, 998.0]]", 1)
 if mag is not None:
     text = re.sub(r"(?m)^mag_limit = 9\.5", f"mag_limit = {mag}", text)  # [telescope]
     text = re.sub(r"(?m)^faint_extension = false", "faint_extension = true", text)
