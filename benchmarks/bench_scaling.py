@@ -1,17 +1,17 @@
 """Scaling of simulate + calibrate with the number of transits K (``docs/performance.md``).
 
 The reference scenario ``paper-acac`` (its cover opening 2 s late and closing 2 s early) with the
-telescope's detection limit ``telescope.mag_limit``
-and the synthetic faint stars (``catalog.faint_extension``, ``catalog.faint_mag_limit``) raised
-together, so that K grows with the star counts (:mod:`boresight.simulation.faint_stars`): about 50,
-500, 5 000 and 11 000 transits (the star-count law is tabulated to G = 16, which caps K near 11 600
-on this scan; 20 000 would need a longer open-cover time). Each K runs in a fresh process: simulate
-to a run directory, then ``calibrate_run`` without figures; per stage the wall time (the pipeline's
-own split) and the peak resident memory (``VmHWM``, reset at each stage through the progress
-callback). The fitted exponent ``t ∝ K^p`` uses the points from K = 500 up.
+telescope's detection limit ``telescope.mag_limit`` and the synthetic faint stars
+(``catalog.faint_extension``, ``catalog.faint_mag_limit``) raised together, so that K grows with the
+star counts (:mod:`boresight.simulation.faint_stars`): about 50, 500, 5 000 and 10 000 transits
+(measured 45, 508, 4 801, 9 973; the star-count law is tabulated to G = 16, which caps K there on
+this scan: 20 000 would need a longer open-cover time). Each K runs in a fresh process: simulate to
+a run directory, then ``calibrate_run`` without figures; per stage the wall time (the pipeline's own
+split) and the peak resident memory (``VmHWM``, reset at each stage through the progress callback).
+The fitted exponent ``t ∝ K^p`` uses the points from K = 500 up.
 
 Usage: ``python benchmarks/bench_scaling.py [--max-k N] [--json FILE]`` (default ``--max-k 500``:
-cheap); ``python benchmarks/run.py scaling --max-k 20000`` from the table runner.
+cheap); ``python benchmarks/run.py scaling --max-k 10000`` from the table runner.
 """
 
 import argparse
@@ -25,7 +25,7 @@ import numpy as np
 from _timing import row
 
 # (target K, G limit of the telescope and of the synthetic stars; None: the real catalog only)
-POINTS = ((50, None), (500, 12.3), (5_000, 15.0), (11_000, 16.0))
+POINTS = ((50, None), (500, 12.3), (5_000, 15.0), (10_000, 16.0))
 STAGES = ("simulate", "load", "cluster", "star_id", "windows", "alignment", "report")
 
 _CHILD = r"""
