@@ -43,6 +43,17 @@ _RULES = {
 }
 
 
+def _load(path):
+    """The JSON document of ``path``; ParseError when it cannot be read or is not JSON."""
+    text = read_text(path, MAX_RESULT_BYTES)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    except RecursionError:
+        raise ParseError("not valid JSON: nested too deeply", path=path) from None
+
+
 def read_result_cluster_settings(path):
     """``config.cluster`` of the calibration report ``path`` (``result.json``), validated.
 
@@ -57,13 +68,7 @@ def read_result_cluster_settings(path):
         The file cannot be read, is not JSON, or a field is missing or out of range; the message
         names the file and the field (``config.cluster.max_gap_s`` ...).
     """
-    text = read_text(path, MAX_RESULT_BYTES)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
-    except RecursionError:
-        raise ParseError("not valid JSON: nested too deeply", path=path) from None
+    doc = _load(path)
     node = doc
     for i, key in enumerate(("config", "cluster")):
         if not isinstance(node, dict) or key not in node:
@@ -104,13 +109,7 @@ def read_result_head_rotations(path):
     q of ``estimates.q_VA_direct`` (the solve the q_VT_p belong to); a malformed entry is a
     :class:`~boresight.errors.ParseError`.
     """
-    text = read_text(path, MAX_RESULT_BYTES)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParseError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
-    except RecursionError:
-        raise ParseError("not valid JSON: nested too deeply", path=path) from None
+    doc = _load(path)
     est = doc.get("estimates") if isinstance(doc, dict) else None
     vt = est.get("q_VT") if isinstance(est, dict) else None
     if not isinstance(vt, dict) or vt.get("cov_joint_rad2") is None:
