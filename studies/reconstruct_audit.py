@@ -51,11 +51,11 @@ def one(seed, out):
     r = rec.reconstruction
     truth = json.loads((d / "run" / "truth.json").read_text())
     q_true = np.array(_truth_q_VI(truth, r.t_s))
-    # δ = rotvec(q_true ∘ conj(q_est)) with scalar-first passive quaternions: scipy active rotations of
-    # the passive quaternions compose in the reverse order
+    # δ in V axes, C_true = (I − [δ×]) C_est: scipy's rotation of a passive quaternion q_VI has the
+    # matrix C_VIᵀ, so C_est C_trueᵀ is est.inv() * tru (not est * tru.inv(), which is in I axes)
     est = Rotation.from_quat(np.asarray(r.q_VI), scalar_first=True)
     tru = Rotation.from_quat(q_true, scalar_first=True)
-    e = (est * tru.inv()).as_rotvec()
+    e = (est.inv() * tru).as_rotvec()
     nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(np.asarray(r.cov_V)), e)
     t = np.asarray(r.t_s)
     edge = (t < t.min() + 10.0) | (t > t.max() - 10.0)
