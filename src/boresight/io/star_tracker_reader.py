@@ -96,6 +96,7 @@ __all__ = [
     "ExcludedInterval",
     "HeadData",
     "StarTrackerData",
+    "head_from_records",
     "read_star_trackers",
     "read_star_trackers_mapped",
 ]
@@ -344,51 +345,69 @@ def _head_data(
         strict=True,
     )
     sel = rows[order[keep]]
-    th, qh, vh, fh = t[sel], q[sel], valid[sel], flags[sel]
-    s = _sign_continuous(qh, vh)
-    qh = qh * s[:, None]
+    n_in = int(rows.size) + sum(defects.values())
+    return head_from_records(
+        index, name, t[sel], q[sel], valid[sel], flags[sel], renorm[sel], line_no[sel],
+        noise=noise, outlier_sigma=outlier_sigma, max_gap_s=max_gap_s, flag_order=flag_order,
+        rejected={**defects, "duplicate": n_dup, "duplicate_conflict": n_conf},
+        repaired={"out_of_order": n_reord, **dict.fromkeys(conversions, n_in)},  # every record converted
+        n_in=n_in,
+    )  # fmt: skip
+
+
+def head_from_records(
+    index, name, t, q, valid, flags, renormalized, line, *, noise, outlier_sigma=8.0, max_gap_s=None,
+    flag_order=FLAG_ORDER, rejected=None, repaired=None, n_in=None,
+):  # fmt: skip
+    """One head's :class:`HeadData` from its ordered, unique records: the per-head rules of every
+    tracker input (the CSV readers and the in-memory inputs of :mod:`boresight.jobs.inputs`).
+
+    The quaternions (unit norm, ``renormalized`` marking the records that were renormalised) are made
+    sign-continuous, the valid records tested for rate spikes (``outlier_sigma`` with the head's
+    ``noise = (σ_cross ["], σ_roll ["], rate [Hz])``; no test when None), and every record counted:
+    not used by its first flag reason, as an outlier, or used. ``rejected`` and ``repaired`` add the
+    caller's counts (defects, duplicates; reordering, conversions), ``n_in`` the records given (default
+    the records here).
+    """
+    s = _sign_continuous(q, valid)
+    q = q * s[:, None]
     gap = max_gap_s
     if gap is None:
         if noise is not None:
             gap = 3.5 / noise[2]
-        elif th.size > 1:
-            gap = 3.5 * float(np.median(np.diff(th)))
-    outlier = np.zeros(th.size, bool)
+        elif t.size > 1:
+            gap = 3.5 * float(np.median(np.diff(t)))
+    outlier = np.zeros(t.size, bool)
     if noise is not None:
-        iv = np.flatnonzero(vh)
+        iv = np.flatnonzero(valid)
         sigma = np.array([noise[1], noise[0], noise[0]]) * ARCSEC
-        outlier[iv] = _spike_outliers(th[iv], qh[iv], sigma, outlier_sigma, gap)
-    rejected = dict.fromkeys(HEAD_REASONS, 0)
-    rejected.update(defects)
-    rejected["duplicate"], rejected["duplicate_conflict"] = n_dup, n_conf
-    left = np.ones(th.size, bool)
+        outlier[iv] = _spike_outliers(t[iv], q[iv], sigma, outlier_sigma, gap)
+    counts = dict.fromkeys(HEAD_REASONS, 0)
+    counts.update(rejected or {})
+    left = np.ones(t.size, bool)
     for bit, reason in flag_order:
-        m = left & (fh & bit != 0)
-        rejected[reason] = int(m.sum())
+        m = left & (flags & bit != 0)
+        counts[reason] = int(m.sum())
         left &= ~m
-    rejected["outlier_rate"] = int(outlier.sum())
-    use = vh & ~outlier
-    repaired = {
-        "renormalized": int(renorm[sel].sum()),
-        "sign_flip": int(np.sum(s < 0)),
-        "out_of_order": n_reord,
-    }
-    n_in = int(rows.size) + sum(defects.values())
-    repaired.update(dict.fromkeys(conversions, n_in))  # every record of the file was converted
-    acc = StreamAccounting(f"star_trackers[{index}]", n_in, int(use.sum()), rejected, repaired)
+    counts["outlier_rate"] = int(outlier.sum())
+    use = valid & ~outlier
+    fixes = {"renormalized": int(np.sum(renormalized)), "sign_flip": int(np.sum(s < 0)), "out_of_order": 0}
+    fixes.update(repaired or {})
+    n = int(t.size) if n_in is None else int(n_in)
+    acc = StreamAccounting(f"star_trackers[{index}]", n, int(use.sum()), counts, fixes)
     return HeadData(
         index=index,
         name=name,
-        t_s=frozen_array(th),
-        q_TI=frozen_array(qh),
-        valid=frozen_array(vh),
-        flags=frozen_array(fh),
+        t_s=frozen_array(t),
+        q_TI=frozen_array(q),
+        valid=frozen_array(valid),
+        flags=frozen_array(flags),
         outlier=frozen_array(outlier),
         use=frozen_array(use),
         negated=frozen_array(s < 0),
-        renormalized=frozen_array(renorm[sel]),
-        line=frozen_array(line_no[sel]),
-        excluded=_excluded(th, fh, outlier, gap, flag_order),
+        renormalized=frozen_array(renormalized),
+        line=frozen_array(line),
+        excluded=_excluded(t, flags, outlier, gap, flag_order),
         accounting=acc,
     )
 

@@ -24,19 +24,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..constants import ARCSEC
 from ..errors import InputError
 from ..io._telemetry_common import StreamAccounting
 from ..io.run_reader import RunData, read_run
-from ..io.star_tracker_reader import (
-    FLAG_ORDER,
-    HEAD_REASONS,
-    HeadData,
-    StarTrackerData,
-    _excluded,
-    _sign_continuous,
-    _spike_outliers,
-)
+from ..io.star_tracker_reader import FLAG_ORDER, StarTrackerData, head_from_records
 from ..io.telescope_reader import TELESCOPE_REASONS, TelescopeData
 from ._frozen import freeze
 
@@ -298,38 +289,7 @@ def _head(index, name, t, q, valid, flags, noise, where, rows):
     if np.any(renorm):
         q = q.copy()
         q[renorm] /= norm[renorm, None]
-    s = _sign_continuous(q, valid)
-    q = q * s[:, None]
-    gap = 3.5 / noise[2]
-    iv = np.flatnonzero(valid)
-    outlier = np.zeros(t.size, bool)
-    sigma = np.array([noise[1], noise[0], noise[0]]) * ARCSEC
-    outlier[iv] = _spike_outliers(t[iv], q[iv], sigma, 8.0, gap)
-    rejected = dict.fromkeys(HEAD_REASONS, 0)
-    left = np.ones(t.size, bool)
-    for bit, reason in FLAG_ORDER:
-        m = left & (flags & bit != 0)
-        rejected[reason] = int(m.sum())
-        left &= ~m
-    rejected["outlier_rate"] = int(outlier.sum())
-    use = valid & ~outlier
-    repaired = {"renormalized": int(renorm.sum()), "sign_flip": int(np.sum(s < 0)), "out_of_order": 0}
-    acc = StreamAccounting(f"star_trackers[{index}]", int(t.size), int(use.sum()), rejected, repaired)
-    return HeadData(
-        index=index,
-        name=name,
-        t_s=freeze(t),
-        q_TI=freeze(q),
-        valid=freeze(valid),
-        flags=freeze(flags),
-        outlier=freeze(outlier),
-        use=freeze(use),
-        negated=freeze(s < 0),
-        renormalized=freeze(renorm),
-        line=freeze(rows),
-        excluded=_excluded(t, flags, outlier, gap),
-        accounting=acc,
-    )
+    return head_from_records(index, name, t, q, valid, flags, renorm, rows, noise=noise)
 
 
 def star_tracker_data(trackers, instrument, where="<arrays> trackers"):
