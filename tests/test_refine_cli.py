@@ -69,8 +69,10 @@ def test_cli_writes_result_and_apm(dirs, tmp_path, capsys):
     va = warm.rotation("V", "A")
     assert np.allclose(va.q, doc["estimates"]["q_VA_warm"]["q"], rtol=0, atol=0)
     assert np.allclose(va.cov_rad2, doc["estimates"]["q_VA_warm"]["cov_rad2"], rtol=1e-15, atol=0)
-    for p in range(4):
-        assert warm.rotation(f"T{p + 1}", "A") == cold.rotation(f"T{p + 1}", "A")
+    for p in range(4):  # the mounts pass through unchanged (the ACM's principal-axes covariance: rounding)
+        w, c = warm.rotation(f"T{p + 1}", "A"), cold.rotation(f"T{p + 1}", "A")
+        assert w.q == c.q
+        np.testing.assert_allclose(w.cov_rad2, c.cov_rad2, rtol=1e-12, atol=1e-12 * np.max(c.cov_rad2))
 
 
 def test_reconstruct_accepts_the_refined_directory(dirs, tmp_path, capsys):

@@ -141,7 +141,7 @@ def monte_carlo(n_runs, n_per_segment=100, n=11):
     return {k: np.array(v) for k, v in out.items()}
 
 
-@pytest.mark.slow
+@pytest.mark.campaign
 def test_monte_carlo_nees():
     mc = monte_carlo(150)
     # mean NEES of 150 runs: 99 % interval of χ²(450)/150

@@ -1,6 +1,7 @@
 """The [polygon] section in the scenario schema and the simulation of a polygon pass into a run directory."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -108,6 +109,8 @@ def test_points_csv_is_read_by_the_io_layer(runs, tmp_path):
     text = text.replace(
         "[polygon]\n", f"[polygon]\npoints_csv = {str(base / 'poly' / 'ground_points.csv')!r}\n"
     )
+    # the keys that draw the points are refused beside points_csv (the simulator would not use them)
+    text = re.sub(r"(?m)^(n_points|half_width_m|height_sigma_m) = .*\n", "", text)
     path = tmp_path / "scenario.toml"
     path.write_text(text)
     result, _ = simulate_to_dir(path, tmp_path / "run")

@@ -56,7 +56,7 @@ NEES_STUDY = textwrap.dedent(
 )
 
 
-@pytest.mark.slow
+@pytest.mark.campaign
 def test_nees_of_q_VA_over_1000_runs(tmp_path):
     """DESIGN §4 / RELIABILITY: mean NEES of q_VA (3 dof) in [2.85, 3.15] (1000 runs, ~60 s).
 
