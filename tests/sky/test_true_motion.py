@@ -119,6 +119,18 @@ def test_crossmatch_by_position_magnitude_and_id(hip):
     assert m.separation_arcsec[list(m.catalog_rows).index(1)] == pytest.approx(0.5, abs=1e-3)
 
 
+def test_crossmatch_with_no_pair_in_reach_matches_nothing(hip):
+    """A radius so small that no position pair qualifies: only the id matches remain (no crash)."""
+    rows = np.array([10, 20])
+    u16 = propagate_to_jyear(hip.select(rows), 2016.0)
+    e = np.cross(u16, [0.0, 0.0, 1.0])
+    u = u16 + 0.5 * ARCSEC * e / np.linalg.norm(e, axis=1, keepdims=True)
+    cat = _catalog(u / np.linalg.norm(u, axis=1, keepdims=True), hip.mag[rows] - HP_MINUS_G_MAG, ids=[1, 2])
+    m = crossmatch_hipparcos(cat, hip, radius_arcsec=1e-6)
+    assert m.catalog_rows.size == 0
+    assert m.hip_rows.size == 0
+
+
 def test_true_motion_hipparcos_values_draws_and_seeding(hip):
     rng = np.random.default_rng(1)
     n = 20000

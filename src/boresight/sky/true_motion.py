@@ -414,7 +414,7 @@ def crossmatch_hipparcos(
         s = 2.0 * np.arcsin(np.clip(0.5 * d, 0.0, 1.0))
         score = (s / radius) ** 2 + (dm + HP_MINUS_G_MAG) ** 2
         order = np.lexsort((score, j))  # by Hipparcos star, best score first
-        first = np.r_[True, j[order][1:] != j[order][:-1]]
+        first = np.r_[True, j[order][1:] != j[order][:-1]] if order.size else np.zeros(0, bool)
         keep = order[first]
         rows = np.concatenate([rows, r[keep]])
         hrows = np.concatenate([hrows, j[keep]])
