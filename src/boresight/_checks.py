@@ -9,7 +9,14 @@ import numpy as np
 
 from .errors import InputError, ParseError
 
-__all__ = ["as_float64", "check_finite", "describe_index", "path_kind", "read_input_bytes"]
+__all__ = [
+    "as_float64",
+    "check_finite",
+    "check_input_file",
+    "describe_index",
+    "path_kind",
+    "read_input_bytes",
+]
 
 _KINDS = (
     (stat.S_ISDIR, "a directory"),
@@ -37,6 +44,27 @@ def path_kind(path):
     return "not a regular file"  # pragma: no cover
 
 
+def check_input_file(path, max_bytes):
+    """The size [bytes] of ``path``; ParseError unless it is a regular file of at most ``max_bytes``
+    (it may raise OSError).
+
+    A missing path, a directory, a FIFO, a device or a socket is one :class:`ParseError` that says
+    which it is (a FIFO is never opened: reading it could block for ever).
+    """
+    kind = path_kind(path)
+    if kind != "a regular file":
+        what = "no such file" if kind == "missing" else f"it is {kind}, not a regular file"
+        raise ParseError(f"cannot read file: {what}", path=path)
+    size = pathlib.Path(path).stat().st_size
+    if size > max_bytes:
+        raise ParseError(
+            f"file of {size} bytes is larger than the reader's cap of {max_bytes} bytes "
+            "(split the file, or it is not the expected file)",
+            path=path,
+        )
+    return size
+
+
 def read_input_bytes(path, max_bytes):
     """The bytes of the input file ``path``, at most ``max_bytes`` (docs/reliability.md §23, §29).
 
@@ -45,18 +73,8 @@ def read_input_bytes(path, max_bytes):
     ``max_bytes`` or one that cannot be read (the operating system's reason).
     """
     path = pathlib.Path(path)
-    kind = path_kind(path)
-    if kind != "a regular file":
-        what = "no such file" if kind == "missing" else f"it is {kind}, not a regular file"
-        raise ParseError(f"cannot read file: {what}", path=path)
     try:
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise ParseError(
-                f"file of {size} bytes is larger than the reader's cap of {max_bytes} bytes "
-                "(split the file, or it is not the expected file)",
-                path=path,
-            )
+        check_input_file(path, max_bytes)
         with open(path, "rb") as fh:
             data = fh.read(max_bytes + 1)
     except OSError as exc:

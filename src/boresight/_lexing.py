@@ -39,7 +39,7 @@ import warnings
 
 import numpy as np
 
-from ._checks import path_kind, read_input_bytes
+from ._checks import check_input_file, read_input_bytes
 from .errors import ParseError
 
 __all__ = [
@@ -413,18 +413,8 @@ def stream_table(path, known, required, names, kinds, header_checks, *, nonfinit
     """
     path = pathlib.Path(path)
     cap = MAX_FILE_BYTES if max_bytes is None else max_bytes
-    kind = path_kind(path)
-    if kind != "a regular file":
-        what = "no such file" if kind == "missing" else f"it is {kind}, not a regular file"
-        raise ParseError(f"cannot read file: {what}", path=path)
     try:
-        size = path.stat().st_size
-        if size > cap:
-            raise ParseError(
-                f"file of {size} bytes is larger than the reader's cap of {cap} bytes "
-                "(split the file, or it is not the expected file)",
-                path=path,
-            )
+        size = check_input_file(path, cap)
         with open(path, "rb") as fh:
             head = _read_head_lines(path, fh)
             header, k = parse_header(path, head, known, required)
