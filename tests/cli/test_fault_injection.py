@@ -714,3 +714,28 @@ def test_simulate_failing_midway_leaves_the_old_run_or_nothing(base, tmp_path, m
     assert {p.name: p.read_bytes() for p in old.iterdir()} == before
     assert not (tmp_path / "new").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old"]
+
+
+def test_transits_at_the_data_edges_are_rejected_not_fatal(base, tmp_path, capsys):
+    """Two registrations at the edges of the data: one 0.5 s after the first tracker sample (its
+    1.1-s accumulation starts before the data, so it has no drift row) and one after the last tracker
+    sample and the orbit table's end. Each is rejected by the identification as ``no_attitude``,
+    counted, and the alignment is the clean run's, bit for bit."""
+    run, report = base
+    bad = tmp_path / "run"
+    shutil.copytree(run, bad)
+    path = bad / "telescope_stars.csv"
+    lines, k = _records(path)
+    first = lines[k].split(",")
+    early = ",".join(["0.5", *first[1:]])
+    late = ",".join(["1000.035", *first[1:]])
+    n = len(lines) - k + 2
+    head = [f"# records: {n}" if ln.startswith("# records:") else ln for ln in lines[:k]]
+    _write_lines(path, [*head, early, *lines[k:], late])
+    out = tmp_path / "out"
+    assert main(["calibrate", str(bad), "-o", str(out), "-q"]) == 0
+    doc = json.loads((out / "result.json").read_text())
+    clean = json.loads((report / "result.json").read_text())
+    assert doc["star_id"]["counts"]["no_attitude"] == clean["star_id"]["counts"]["no_attitude"] + 2
+    assert doc["accounting"]["telescope_stars"]["used"] == clean["accounting"]["telescope_stars"]["used"] + 2
+    assert doc["estimates"]["q_VA"]["q"] == clean["estimates"]["q_VA"]["q"]

@@ -95,8 +95,9 @@ class TransitObserver:
         if self.orbit is None:
             r_I = v_I = None
         else:
-            r_n, v_n = self.orbit.position_velocity_I(self.t)
-            r_I, v_I = np.asarray(r_n)[rows], np.asarray(v_n)[rows]
+            # at the prepared transits only: one without attitude may lie outside the orbit table
+            r_n, v_n = self.orbit.position_velocity_I(self.t[rows])
+            r_I, v_I = np.asarray(r_n), np.asarray(v_n)
         self.rows = rows
         self.times = ObserverTimes(self.epoch, self.t[rows], r_I, v_I)
 

@@ -17,8 +17,33 @@ from .star_results import MATCHED_CODE, NO_CONSENSUS_CODE, classify_pairs
 __all__ = []  # internal to :mod:`.star_id` and :mod:`.star_acquisition`
 
 
-def _vote(e0, pairs, rho):
-    """Inlier pair indices of the 2-D residual mode: one per transit, the closest to the mode."""
+def _densest_block(pts, rho):
+    """Points of the densest 3 × 3 block of a ``rho`` grid over the 2-D residuals (O(K log K))."""
+    cell = np.floor(pts / rho).astype(np.int64)
+    cell -= cell.min(axis=0)
+    width = int(cell[:, 1].max()) + 3
+    key = (cell[:, 0] + 1) * width + (cell[:, 1] + 1)  # a margin of one cell on every side
+    keys, counts = np.unique(key, return_counts=True)
+    block = np.zeros(keys.size, dtype=np.int64)
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            nb = keys + dx * width + dy
+            j = np.minimum(np.searchsorted(keys, nb), keys.size - 1)
+            block += np.where(keys[j] == nb, counts[j], 0)
+    b = keys[int(np.argmax(block))]  # first maximum in key order: deterministic
+    bx, by = divmod(int(b), width)
+    kx, ky = np.divmod(key, width)
+    return np.flatnonzero((np.abs(kx - bx) <= 1) & (np.abs(ky - by) <= 1))
+
+
+def _vote(e0, pairs, rho, max_shifts=20):
+    """Inlier pair indices of the 2-D residual mode: one per transit, the closest to the mode.
+
+    The mode is found in time linear in the pairs (a dense cluster of K true pairs made a count of
+    every point's neighbours cost K²): the densest block of a ``rho`` grid gives a start, then the
+    median of the points within ``rho`` of the centre is taken until that set stops changing (a
+    median shift, robust to the uniformly spread wrong pairs).
+    """
     cand = np.flatnonzero(pairs.mag_ok)
     if cand.size == 0:
         return cand
@@ -26,9 +51,13 @@ def _vote(e0, pairs, rho):
 
     pts = e0[cand]
     tree = cKDTree(pts)
-    count = tree.query_ball_point(pts, rho, return_length=True)
-    k = int(np.argmax(count))  # first maximum in canonical order
-    near = np.asarray(tree.query_ball_point(pts[k], rho, return_sorted=True), dtype=np.intp)
+    near = _densest_block(pts, rho)
+    for _ in range(max_shifts):
+        center = np.median(pts[near], axis=0)
+        new = np.asarray(tree.query_ball_point(center, rho, return_sorted=True), dtype=np.intp)
+        if new.size == 0 or np.array_equal(new, near):
+            break
+        near = new
     center = np.median(pts[near], axis=0)
     d = np.linalg.norm(pts[near] - center, axis=1)
     sel = cand[near]

@@ -217,13 +217,13 @@ def read_run(
     else:
         tel = read_telescope_stars(_need(run / "telescope_stars.csv"), **tel_kw)
     _same_epoch(tel, inst, "telescope")
-    orbit, orbit_path = read_run_orbit(
-        run,
-        inst.epoch,
-        telescope_t_s=tel.t_s,
-        tracker_t_s=np.concatenate([np.asarray(h.t_s)[[0, -1]] for h in st.heads if len(h.t_s)] or [[]]),
-        eop=eop,
-    )
+    tracker_ends = np.concatenate([np.asarray(h.t_s)[[0, -1]] for h in st.heads if len(h.t_s)] or [[]])
+    # a registration outside the tracker data has no attitude (the identification rejects it, counted
+    # as no_attitude): the orbit need not cover it
+    tel_t = np.asarray(tel.t_s)
+    if tracker_ends.size:
+        tel_t = tel_t[(tel_t >= tracker_ends.min()) & (tel_t <= tracker_ends.max())]
+    orbit, orbit_path = read_run_orbit(run, inst.epoch, telescope_t_s=tel_t, tracker_t_s=tracker_ends, eop=eop)
     cat_path = _need(run / "catalog.csv")
     catalog = load_csv(cat_path)
     if not tel.mag_band:  # a mapped file without a declared band: the catalog's (docs/flight-data.md)

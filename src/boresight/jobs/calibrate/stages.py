@@ -332,6 +332,25 @@ def q_VA_nominal(inst):
     return q if q[0] >= 0 else -q
 
 
+def _attitude_over_accumulation(q_AI, geometry):
+    """q_AI(t) answering only where the cluster data also cover the accumulation before t.
+
+    A transit's drift row needs the cluster attitude at the start of its accumulation, ``t_e ≈ t_s −
+    N · line period`` (:mod:`boresight.calibration.drift`); a transit registered within that time
+    of the first tracker sample (or of a gap's end) is rejected by the identification as
+    ``no_attitude`` (counted) instead of stopping the drift stage. The margin of 2 % covers the
+    along-column speed's departure from the line rate (below 1 % on a scan matched to it).
+    """
+    lead = 1.02 * geometry.tdi_stages * geometry.line_period_s
+
+    def q(t):
+        t = np.asarray(t, dtype=np.float64)
+        q_AI(t - lead)  # DataRangeError when the accumulation starts outside the data
+        return q_AI(t)
+
+    return q
+
+
 def stage_star_id(run, geometry, cluster, cfg):
     from ...calibration.star_id import identify_stars
     from ...calibration.star_results import StarIdConfig
@@ -355,7 +374,7 @@ def stage_star_id(run, geometry, cluster, cfg):
             tel.column_px,
             tel.mag,
             geometry=geometry,
-            q_AI=cluster.model.q_AI,
+            q_AI=_attitude_over_accumulation(cluster.model.q_AI, geometry),
             attitude_sigma=cluster.sigma_axes,
             q_VA_nominal=q_VA_nominal(run.instrument),
             catalog=run.catalog,
