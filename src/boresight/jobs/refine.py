@@ -250,6 +250,207 @@ def _estimate(q, cov, q_ref=None):
     return out
 
 
+def _read_polygon_pass(run_dir):
+    """The run's data, ground points, ground transits and their registrations, checked to agree.
+
+    Returns ``(run, data, points, transits, registrations)``; ``run`` is the run directory's path.
+    """
+    from ..io.ground_files import read_ground_points, read_ground_transits
+    from ..io.run_reader import read_run
+
+    run = pathlib.Path(run_dir)
+    if not run.is_dir():
+        raise ParseError("not a run directory", path=run)
+    for name in ("ground_points.csv", "ground_transits.csv"):
+        if not (run / name).is_file():
+            raise ParseError(
+                "missing file of a polygon pass (simulate a scenario with [polygon])", path=run / name
+            )
+    data = read_run(run, sort=True, dedupe=True)
+    inst = data.instrument
+    points = read_ground_points(run / "ground_points.csv")
+    gt = read_ground_transits(
+        run / "ground_transits.csv",
+        chip_columns=inst.telescope.chip_columns,
+        tdi_stages=inst.telescope.tdi_stages,
+        sort=True,
+    )
+    if gt.epoch != inst.epoch:
+        raise ParseError(
+            f"epoch {gt.epoch.iso(9)} differs from {inst.path}'s {inst.epoch.iso(9)}",
+            path=gt.path,
+            line=gt.header_lines.get("epoch"),
+            field="epoch",
+        )
+    if len(gt) == 0:
+        raise InputError(f"{gt.path}: no ground registrations (all points lost?): nothing to intersect")
+    return run, data, points, gt, gt.registrations(points)
+
+
+def _ground_directions(data, points, gt, reg, eop):
+    """The registrations as matched pairs: nominal CCD directions and the points' apparent directions."""
+    from ..calibration.ground_resection import ground_transits
+    from .calibrate.stages import nominal_geometry
+
+    inst = data.instrument
+    return ground_transits(
+        reg,
+        nominal_geometry(inst).nominal(),
+        points.points,
+        data.orbit,
+        inst.epoch,
+        drift_sigma_px=gt.drift_sigma_px,
+        position_sigma_m=points.position_sigma_m,
+        eop=None if eop is None else {"eop": eop},
+    )
+
+
+def _condition_warnings(cov_warm, condition_warn):
+    """The warm covariance's eigenvalue ratio and, above ``condition_warn``, the warning that says so."""
+    ev = np.linalg.eigvalsh(cov_warm)
+    ratio = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
+    warnings = []
+    if not ratio <= condition_warn:  # `not <=` so that a NaN ratio warns too
+        warnings.append(
+            f"warm q_VA: covariance eigenvalue ratio {ratio:.3g} > {condition_warn:g} (one pass resolves "
+            "the turn about v1 weakly); check sigma_arcsec per axis before using that component"
+        )
+    return ratio, warnings
+
+
+def _config_record(n_window, method, alpha, margin_s, condition_warn, settings, eop_info):
+    """``result.json`` ``config``: the refine options, the cluster settings used and their source."""
+    return {
+        "n_window": int(n_window),
+        "method": method,
+        "alpha": float(alpha),
+        "margin_s": float(margin_s),
+        "condition_warn": float(condition_warn),
+        "cluster": {
+            k: settings[k] for k in ("max_gap_s", "max_rate_deg_s", "smoother_window", "smoother_order")
+        },
+        "cluster_settings_source": settings["source"],
+        "eop": eop_info["source"],
+    }
+
+
+def _estimates_record(res, q_VA_cold, cov_cold):
+    """``result.json`` ``estimates`` (warm, warm from the windows, cold) and ``warm_minus_cold``."""
+    warm, d = res.warm, res.difference
+    estimates = {
+        "q_VA_warm": _estimate(warm.q_VA, warm.cov, q_VA_cold)
+        | {"method": warm.method, "chi2": float(warm.chi2), "dof": int(warm.dof)},
+        "q_VA_warm_windows": None
+        if res.warm_windows is None
+        else _estimate(res.warm_windows.q_VA, res.warm_windows.cov, q_VA_cold),
+        "q_VA_cold": _estimate(q_VA_cold, cov_cold),
+    }
+    difference = {
+        "delta_V_arcsec": d.delta_arcsec.tolist(),
+        "sigma_arcsec": d.sigma_arcsec.tolist(),
+        "cov_rad2": d.cov.tolist(),
+        "angle_arcsec": d.angle_arcsec,
+        "chi2": float(d.chi2),
+        "dof": int(d.dof),
+        "p_value": float(d.p_value),
+        "alpha": float(d.alpha),
+        "significant": d.significant,
+    }
+    return estimates, difference
+
+
+def _counts_record(points, gt, res):
+    """``result.json`` ``counts``: reference points, transits read and used, windows and valid windows."""
+    return {
+        "reference_points": len(points.points),
+        "transits_in": len(gt),
+        "transits_used": int(res.n_points),
+        "windows": len(res.windows),
+        "windows_valid": int(np.count_nonzero(res.windows.valid)),
+    }
+
+
+def _result_body(run, calibration_dir, config, res, cold, points, gt, cl_info, eop_info, condition_warn):
+    """The ``result.json`` body (without ``figures``, which the writer adds); ``cold`` is (q_VA, cov)."""
+    q_VA_cold, cov_cold = cold
+    ratio, warnings = _condition_warnings(res.warm.cov, condition_warn)
+    estimates, difference = _estimates_record(res, q_VA_cold, cov_cold)
+    return {
+        "format_name": REFINE_FORMAT,
+        "run_dir": str(run),
+        "calibration_dir": str(calibration_dir),
+        "config": config,
+        "estimates": estimates,
+        "warm_minus_cold": difference,
+        "covariance_eigenvalue_ratio": ratio,
+        "counts": _counts_record(points, gt, res),
+        "cluster": cl_info,
+        "accounting": {
+            "ground_points": points.accounting.as_dict(),
+            "ground_transits": gt.accounting.as_dict(),
+        },
+        "earth_orientation": eop_info,
+        "warnings": warnings,
+    }
+
+
+def _alignment_messages(warm, n_points, inst, calibration_dir, creation_date):
+    """The warm APM and the companion ACM's rotations (warm q_VA, the calibration's q_TA unchanged).
+
+    Returns ``(rotations, apm, epoch_text, creation_date)``, the last two for the ACM's header.
+    """
+    from ..attitude import canonical
+    from ..io.apm import ApmQuaternion, AttitudeParameterMessage, read_apm
+
+    cold_apm = read_apm(pathlib.Path(calibration_dir) / "alignment.apm")
+    rot = [
+        ApmQuaternion(
+            "V", "A", tuple(canonical(warm.q_VA)), warm.cov,
+            (f"warm q_VA from {n_points} ground points ({warm.method})",),
+        )
+    ]  # fmt: skip
+    rot += [r for r in cold_apm.rotations if r.frame.startswith("T") and r.relative_to == "A"]
+    ep = inst.epoch.iso(9).rstrip("Z")
+    cd = creation_date or ep.split(".")[0]
+    # as calibrate's: a one-attitude APM (q_VA) naming the ACM that holds every fixed rotation, so
+    # that CCSDS tools (one attitude per APM) and `boresight reconstruct` both read it
+    msg = AttitudeParameterMessage(
+        epoch=ep,
+        time_system=inst.time_scale,
+        creation_date=cd,
+        rotations=(rot[0],),
+        comments=("boresight refine: warm q_VA from a polygon pass; the head mounts in the companion ACM",),
+        companion_acm="alignment.acm",
+    )
+    return rot, msg, ep, cd
+
+
+def _write_report(out, header, body, messages, time_scale, figure_inputs):
+    """Write the report directory atomically; ``body`` gains ``figures``. Returns the paths written.
+
+    ``figure_inputs`` is ``(transits, model, q_VA_cold, q_VA_warm, difference)``, or None for no figures.
+    """
+    from .._atomic import atomic_directory
+    from ..io.acm import write_acm
+    from ..io.apm import write_apm
+    from ..io.report import write_result_json
+
+    rot, msg, ep, cd = messages
+    with atomic_directory(out, marker="result.json") as build:  # the complete old or new directory
+        figs = _figures(build.path / "figures", *figure_inputs) if figure_inputs is not None else []
+        body["figures"] = [p for _, p in figs]
+        write_result_json(build.path / "result.json", body, header=header)
+        write_acm(
+            build.path / "alignment.acm", rot, epoch=ep, time_system=time_scale, creation_date=cd,
+            comments=("boresight refine: warm q_VA; head mounts from the calibration",),
+        )  # fmt: skip
+        write_apm(build.path / "alignment.apm", msg)
+        _page(build.path, header, body, figs)
+    paths = [str(out / p) for p in body["figures"]]
+    paths += [str(out / name) for name in ("result.json", "alignment.acm", "alignment.apm", "index.html")]
+    return paths
+
+
 def refine_run(
     run_dir,
     calibration_dir,
@@ -306,167 +507,34 @@ def refine_run(
     DataRangeError
         The pass is outside the EOP series.
     """
-    from .._atomic import atomic_directory
-    from ..attitude import canonical
-    from ..calibration.ground_resection import ground_resection, ground_transits
+    from ..calibration.ground_resection import ground_resection
     from ..frames.eop import EarthOrientation
-    from ..io.acm import write_acm
-    from ..io.apm import ApmQuaternion, AttitudeParameterMessage, read_apm, write_apm
-    from ..io.ground_files import read_ground_points, read_ground_transits
-    from ..io.report import ReportHeader, write_result_json
-    from ..io.run_reader import read_run
-    from .calibrate.stages import nominal_geometry
+    from ..io.report import ReportHeader
     from .earth_orientation import eop_record, read_eop_file
     from .reconstruct import read_calibration
 
     if eop is not None and not isinstance(eop, EarthOrientation):
         eop = read_eop_file(eop)
-
-    run = pathlib.Path(run_dir)
-    if not run.is_dir():
-        raise ParseError("not a run directory", path=run)
-    for name in ("ground_points.csv", "ground_transits.csv"):
-        if not (run / name).is_file():
-            raise ParseError(
-                "missing file of a polygon pass (simulate a scenario with [polygon])", path=run / name
-            )
-    data = read_run(run, sort=True, dedupe=True)
+    run, data, points, gt, reg = _read_polygon_pass(run_dir)
     inst = data.instrument
-    points = read_ground_points(run / "ground_points.csv")
-    gt = read_ground_transits(
-        run / "ground_transits.csv",
-        chip_columns=inst.telescope.chip_columns,
-        tdi_stages=inst.telescope.tdi_stages,
-        sort=True,
-    )
-    if gt.epoch != inst.epoch:
-        raise ParseError(
-            f"epoch {gt.epoch.iso(9)} differs from {inst.path}'s {inst.epoch.iso(9)}",
-            path=gt.path,
-            line=gt.header_lines.get("epoch"),
-            field="epoch",
-        )
-    if len(gt) == 0:
-        raise InputError(f"{gt.path}: no ground registrations (all points lost?): nothing to intersect")
-    reg = gt.registrations(points)
     q_VA_cold, cov_cold, q_TA, settings = read_calibration(calibration_dir)
+    # the cold pass: the cluster attitude over the pass with the calibrated (cold) head mounts
     t_lo, t_hi = float(gt.t_s[0]) - float(margin_s), float(gt.t_s[-1]) + float(margin_s)
     model, cl_info = _pass_cluster(data.star_trackers, inst, q_TA, settings, t_lo, t_hi)
-    geometry = nominal_geometry(inst)
-    tr = ground_transits(
-        reg,
-        geometry.nominal(),
-        points.points,
-        data.orbit,
-        inst.epoch,
-        drift_sigma_px=gt.drift_sigma_px,
-        position_sigma_m=points.position_sigma_m,
-        eop=None if eop is None else {"eop": eop},
-    )
+    tr = _ground_directions(data, points, gt, reg, eop)
     eop_info = eop_record(eop, inst.epoch, float(gt.t_s[0]), float(gt.t_s[-1]))
     res = ground_resection(
-        tr,
-        model,
-        q_VA_cold=q_VA_cold,
-        cov_cold=cov_cold,
-        n_window=n_window,
-        method=method,
-        alpha=alpha,
-        condition_warn=None,
+        tr, model, q_VA_cold=q_VA_cold, cov_cold=cov_cold, n_window=n_window, method=method, alpha=alpha,
+        condition_warn=None,  # the report words its own warning (_condition_warnings)
+    )  # fmt: skip
+    config = _config_record(n_window, method, alpha, margin_s, condition_warn, settings, eop_info)
+    cold = (q_VA_cold, cov_cold)
+    body = _result_body(
+        run, calibration_dir, config, res, cold, points, gt, cl_info, eop_info, condition_warn
     )
-    warm, d = res.warm, res.difference
-    ev = np.linalg.eigvalsh(warm.cov)
-    ratio = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
-    warnings = []
-    if not ratio <= condition_warn:
-        warnings.append(
-            f"warm q_VA: covariance eigenvalue ratio {ratio:.3g} > {condition_warn:g} (one pass resolves "
-            "the turn about v1 weakly); check sigma_arcsec per axis before using that component"
-        )
-    n_win_valid = int(np.count_nonzero(res.windows.valid))
-    body = {
-        "format_name": REFINE_FORMAT,
-        "run_dir": str(run),
-        "calibration_dir": str(calibration_dir),
-        "config": {
-            "n_window": int(n_window),
-            "method": method,
-            "alpha": float(alpha),
-            "margin_s": float(margin_s),
-            "condition_warn": float(condition_warn),
-            "cluster": {
-                k: settings[k] for k in ("max_gap_s", "max_rate_deg_s", "smoother_window", "smoother_order")
-            },
-            "cluster_settings_source": settings["source"],
-            "eop": eop_info["source"],
-        },
-        "estimates": {
-            "q_VA_warm": _estimate(warm.q_VA, warm.cov, q_VA_cold)
-            | {"method": warm.method, "chi2": float(warm.chi2), "dof": int(warm.dof)},
-            "q_VA_warm_windows": None
-            if res.warm_windows is None
-            else _estimate(res.warm_windows.q_VA, res.warm_windows.cov, q_VA_cold),
-            "q_VA_cold": _estimate(q_VA_cold, cov_cold),
-        },
-        "warm_minus_cold": {
-            "delta_V_arcsec": d.delta_arcsec.tolist(),
-            "sigma_arcsec": d.sigma_arcsec.tolist(),
-            "cov_rad2": d.cov.tolist(),
-            "angle_arcsec": d.angle_arcsec,
-            "chi2": float(d.chi2),
-            "dof": int(d.dof),
-            "p_value": float(d.p_value),
-            "alpha": float(d.alpha),
-            "significant": d.significant,
-        },
-        "covariance_eigenvalue_ratio": ratio,
-        "counts": {
-            "reference_points": len(points.points),
-            "transits_in": len(gt),
-            "transits_used": int(res.n_points),
-            "windows": len(res.windows),
-            "windows_valid": n_win_valid,
-        },
-        "cluster": cl_info,
-        "accounting": {
-            "ground_points": points.accounting.as_dict(),
-            "ground_transits": gt.accounting.as_dict(),
-        },
-        "earth_orientation": eop_info,
-        "warnings": warnings,
-    }
     out = pathlib.Path(out_dir)
     header = ReportHeader(epoch=inst.epoch.iso(9), time_scale=inst.time_scale)
-    cold_apm = read_apm(pathlib.Path(calibration_dir) / "alignment.apm")
-    rot = [
-        ApmQuaternion(
-            "V", "A", tuple(canonical(warm.q_VA)), warm.cov,
-            (f"warm q_VA from {res.n_points} ground points ({warm.method})",),
-        )
-    ]  # fmt: skip
-    rot += [r for r in cold_apm.rotations if r.frame.startswith("T") and r.relative_to == "A"]
-    ep = inst.epoch.iso(9).rstrip("Z")
-    cd = creation_date or ep.split(".")[0]
-    # as calibrate's: a one-attitude APM (q_VA) naming the ACM that holds every fixed rotation, so
-    # that CCSDS tools (one attitude per APM) and `boresight reconstruct` both read it
-    msg = AttitudeParameterMessage(
-        epoch=ep,
-        time_system=inst.time_scale,
-        creation_date=cd,
-        rotations=(rot[0],),
-        comments=("boresight refine: warm q_VA from a polygon pass; the head mounts in the companion ACM",),
-        companion_acm="alignment.acm",
-    )
-    with atomic_directory(out, marker="result.json") as build:  # the complete old or new directory
-        figs = _figures(build.path / "figures", tr, model, q_VA_cold, warm.q_VA, d) if figures else []
-        body["figures"] = [p for _, p in figs]
-        write_result_json(build.path / "result.json", body, header=header)
-        write_acm(
-            build.path / "alignment.acm", rot, epoch=ep, time_system=inst.time_scale, creation_date=cd,
-            comments=("boresight refine: warm q_VA; head mounts from the calibration",),
-        )  # fmt: skip
-        write_apm(build.path / "alignment.apm", msg)
-        _page(build.path, header, body, figs)
-    paths = [str(out / p) for p in body["figures"]]
-    paths += [str(out / name) for name in ("result.json", "alignment.acm", "alignment.apm", "index.html")]
+    messages = _alignment_messages(res.warm, res.n_points, inst, calibration_dir, creation_date)
+    figure_inputs = (tr, model, q_VA_cold, res.warm.q_VA, res.difference) if figures else None
+    paths = _write_report(out, header, body, messages, inst.time_scale, figure_inputs)
     return RefineOutcome(res, q_VA_cold, cov_cold, body, tuple(paths))
