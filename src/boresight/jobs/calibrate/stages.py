@@ -50,12 +50,56 @@ T_AXES = ("t1 (about the boresight)", "t2", "t3")
 # -------------------------------------------------------------------------------------------- stage 2
 def stage_cluster(run, cfg):
     """Stage 2: mounts, fusion (full and limited), the smoothed cluster attitude model."""
-    from ...calibration import (
-        boresight_from_quat,
-        fuse_boresights,
-        resample_heads,
+    heads, excluded, warnings = _selected_heads(run, cfg)
+    specs = [run.instrument.head(h.index) for h in heads]
+    t, q, v, overlap, best = _common_grid(run, cfg, heads)
+    more_excluded, more_warnings = _outside_the_group(heads, best)
+    excluded += more_excluded
+    warnings += more_warnings
+    used = tuple(heads[p].index for p in best)
+    sel = list(best)
+    specs_used = [specs[p] for p in sel]
+    fit, limited = _mounts_and_fusions(run, [heads[p] for p in sel], specs_used, q[sel], v[sel], t)
+    mounts, fused, bad_fit = fit.mounts, fit.fused, fit.inconsistent
+    keep, n_short = _smoothable_samples(t, fused.valid, cfg)
+    model, model_l, systematics, sys_summary = _smoothed_models(
+        run, cfg, specs_used, mounts, fused, limited, t, keep
+    )
+    sig = _median_sigma(fused.cov, keep)
+    summary = _cluster_summary(t, keep, used, mounts, fused, limited, sig, overlap, cfg, sys_summary)
+    acc = _cluster_accounting(t, keep, fused, bad_fit, n_short)
+    if n_short:
+        warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
+    gaps = tracker_gaps(
+        model.smoother.accounting.segments,
+        [(h.index, h.name, h.t_s, h.use) for h in run.star_trackers.heads],
+        cfg.cluster_max_gap_s,
+    )
+    if gaps["cluster"]:
+        warnings.append(_cluster_gap_warning(run, gaps["cluster"], cfg.cluster_max_gap_s))
+    return ClusterStage(
+        t=t,
+        used=used,
+        excluded=tuple(sorted(excluded)),
+        mounts=mounts,
+        fused=fused,
+        limited=limited,
+        model=model,
+        model_limited=model_l,
+        systematics=systematics,
+        sigma_axes=sig,
+        summary=summary,
+        accounting=acc,
+        warnings=tuple(warnings),
+        gaps=gaps,
     )
 
+
+def _selected_heads(run, cfg):
+    """The heads ``[cluster] heads`` selects (all of them without it), and those it leaves out.
+
+    Returns ``(heads, excluded, warnings)``, ``excluded`` as ``(index, "not_selected")`` pairs.
+    """
     heads = run.star_trackers.heads
     excluded, warnings = [], []
     if cfg.cluster_heads:  # [cluster] heads: the others are left out and reported
@@ -71,7 +115,18 @@ def stage_cluster(run, cfg):
                 excluded.append((h.index, "not_selected"))
                 warnings.append(f"head {h.index} ({h.name}) not used: not in [cluster] heads")
         heads = [h for h in heads if h.index in cfg.cluster_heads]
-    specs = [run.instrument.head(h.index) for h in heads]
+    return heads, excluded, warnings
+
+
+def _common_grid(run, cfg, heads):
+    """The heads resampled onto the union of their tags, and the group of them the cluster uses.
+
+    Returns ``(t, q, v, overlap, best)``: the grid, each head's q_TI and validity on it, the samples
+    each pair of heads shares, and the positions in ``heads`` of the largest group of heads linked by
+    shared samples (ties: the most samples with two of them valid).
+    """
+    from ...calibration import resample_heads
+
     have = [h for h in heads if np.any(h.use)]
     if len(have) < 2:
         raise InputError(
@@ -94,7 +149,12 @@ def stage_cluster(run, cfg):
     if not comps:
         raise InputError(f"{run.star_trackers.path}: no two heads are ever valid at the same time")
     best = max(comps, key=lambda c: (len(c), int(np.sum(v[c].sum(axis=0) >= 2))))
-    used = tuple(heads[p].index for p in best)
+    return t, q, v, overlap, best
+
+
+def _outside_the_group(heads, best):
+    """The heads not in the group ``best`` with the reason, and the warnings that name them."""
+    excluded, warnings = [], []
     for p, h in enumerate(heads):
         if p in best:
             continue
@@ -105,29 +165,55 @@ def stage_cluster(run, cfg):
             f" {reason.replace('_', ' ')};"
             " A is the chordal mean of the used heads' body frames"
         )
-    sel = list(best)
-    sc = np.array([specs[p].sigma_cross_arcsec for p in sel]) * ARCSEC
-    sr = np.array([specs[p].sigma_roll_arcsec for p in sel]) * ARCSEC
-    q_TB = np.array([specs[p].q_TB_nominal for p in sel])
+    return excluded, warnings
+
+
+def _mounts_and_fusions(run, heads, specs, q, v, t):
+    """The mounts of the used heads, their full fusion and the paper's limited (boresight) fusion.
+
+    ``heads``, ``specs``, ``q`` and ``v`` are those of the used group. Returns ``(fit, limited)``:
+    ``fit`` of :func:`~boresight.calibration.mounts.mounts_without_inconsistent_samples` (mounts, full
+    fusion, samples kept, inconsistent samples), ``limited`` the fusion of the kept samples' boresights.
+    """
+    from ...calibration import boresight_from_quat, fuse_boresights
+
+    sc = np.array([s.sigma_cross_arcsec for s in specs]) * ARCSEC
+    sr = np.array([s.sigma_roll_arcsec for s in specs]) * ARCSEC
+    q_TB = np.array([s.q_TB_nominal for s in specs])
     # docs/reliability.md §13/16: a sample whose heads disagree beyond χ²(3(n − 1)) at FUSION_FALSE_ALARM (an
     # outlier the reader's spike test missed, e.g. next to a validity edge) is left out of the mount
     # solve and the fusion, and counted; the mounts are then solved again without it
     fit = mounts_without_inconsistent_samples(
-        q[sel], v[sel], q_TB, sc, sr, false_alarm=FUSION_FALSE_ALARM,
-        before_round=lambda vs, bad: _check_overlap(run, [heads[p] for p in sel], vs, v[sel], t, bad),
+        q, v, q_TB, sc, sr, false_alarm=FUSION_FALSE_ALARM,
+        before_round=lambda vs, bad: _check_overlap(run, heads, vs, v, t, bad),
     )  # fmt: skip
-    mounts, fused, vs, bad_fit = fit.mounts, fit.fused, fit.valid, fit.inconsistent
-    u_I = boresight_from_quat(np.where(vs[..., None], q[sel], np.array([1.0, 0.0, 0.0, 0.0])))
-    limited = fuse_boresights(u_I, boresight_from_quat(mounts.q_TA), sc, vs, condition_warn=None)
-    window, order, gap = cfg.smoother_window, cfg.smoother_order, cfg.cluster_max_gap_s
-    ok = fused.valid
-    keep = long_runs(t, ok, gap, window)
-    n_short = int(np.sum(ok & ~keep))
+    vs = fit.valid
+    u_I = boresight_from_quat(np.where(vs[..., None], q, np.array([1.0, 0.0, 0.0, 0.0])))
+    limited = fuse_boresights(u_I, boresight_from_quat(fit.mounts.q_TA), sc, vs, condition_warn=None)
+    return fit, limited
+
+
+def _smoothable_samples(t, valid, cfg):
+    """The fused samples in stretches the smoother can take (≥ ``smoother_window``), and how many not."""
+    window, gap = cfg.smoother_window, cfg.cluster_max_gap_s
+    keep = long_runs(t, valid, gap, window)
+    n_short = int(np.sum(valid & ~keep))
     if not keep.any():
         raise InputError(f"no stretch of ≥ {window} samples with ≥ 2 valid heads: the smoother cannot run")
+    return keep, n_short
+
+
+def _smoothed_models(run, cfg, specs, mounts, fused, limited, t, keep):
+    """The smoothed cluster models of the full and (where it can run) the limited fusion.
+
+    Each carries the systematic factors (mounts, time tags, slow errors) at its samples. Returns
+    ``(model, model_limited or None, systematics at keep, systematics summary)``.
+    """
+    window, order, gap = cfg.smoother_window, cfg.smoother_order, cfg.cluster_max_gap_s
     model = cluster_attitude_model(t, fused.q_AI, fused.cov, keep, window=window, order=order, max_gap=gap)
     keep_l = long_runs(t, limited.valid, gap, window)
-    sys_all, sys_summary = _systematics(run, cfg, [specs[p] for p in sel], mounts, fused, t, model)
+    # the factors need the full model's rate, so the model is built first and given them after
+    sys_all, sys_summary = _systematics(run, cfg, specs, mounts, fused, t, model)
     systematics = _at(sys_all["full"], keep)
     model = model.with_systematics(systematics)
     model_l = None
@@ -135,13 +221,22 @@ def stage_cluster(run, cfg):
         model_l = cluster_attitude_model(
             t, limited.q_AI, limited.cov, keep_l, window=window, order=order, max_gap=gap
         ).with_systematics(_at(_systematics_limited(sys_all, limited), keep_l))
-    sig = np.sqrt(np.median(np.diagonal(fused.cov[keep], axis1=1, axis2=2), axis=0))
-    both = fused.valid & limited.valid
+    return model, model_l, systematics, sys_summary
+
+
+def _median_sigma(cov, valid):
+    """Per axis, the median over the samples ``valid`` of the 1σ of a (n, 3, 3) covariance [rad]."""
+    return np.sqrt(np.median(np.diagonal(cov[valid], axis1=1, axis2=2), axis=0))
+
+
+def _cluster_summary(t, keep, used, mounts, fused, limited, sig, overlap, cfg, sys_summary):
+    """The stage's summary (``result.json`` ``cluster``); ``sig`` the full fusion's median σ [rad]."""
     from ...attitude import rotvec_from_quat
 
+    both = fused.valid & limited.valid
     d = rotvec_from_quat(compose(limited.q_AI[both], conj(fused.q_AI[both])))
-    sig_l = np.sqrt(np.median(np.diagonal(limited.cov[limited.valid], axis1=1, axis2=2), axis=0))
-    summary = {
+    sig_l = _median_sigma(limited.cov, limited.valid)
+    return {
         "grid_samples": int(t.size),
         "samples_fused": int(keep.sum()),
         "heads_used": list(used),
@@ -153,47 +248,33 @@ def stage_cluster(run, cfg):
         "fusion_chi2_per_dof": float(np.nansum(fused.chi2) / max(1, int(np.sum(fused.dof)))),
         "mount_chi2_per_dof": float(mounts.chi2 / max(1, mounts.dof)),
         "n_overlap": overlap.tolist(),
-        "smoother_window": window,
-        "smoother_order": order,
+        "smoother_window": cfg.smoother_window,
+        "smoother_order": cfg.smoother_order,
         "systematics": sys_summary,
     }
+
+
+def _cluster_accounting(t, keep, fused, bad_fit, n_short):
+    """The grid samples in, used, and rejected by reason (``bad_fit``: failed the consistency test)."""
     rejected = {k.replace(" ", "_"): int(n) for k, n in fused.rejected.items()}
+    # an inconsistent sample is left out of the fusion, which then sees no head there: it is counted
+    # as fusion_chi2, not as no_head
     rejected["no_head"] -= int(np.sum(bad_fit & (fused.n_heads == 0)))
     rejected["fusion_chi2"] = int(bad_fit.sum())
     rejected["short_segment"] = n_short
-    acc = {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
-    if n_short:
-        warnings.append(f"{n_short} fused sample(s) in stretches shorter than the smoother window left out")
-    gaps = tracker_gaps(
-        model.smoother.accounting.segments,
-        [(h.index, h.name, h.t_s, h.use) for h in run.star_trackers.heads],
-        gap,
-    )
-    if gaps["cluster"]:
-        g = max(gaps["cluster"], key=lambda r: r["duration_s"])
-        warnings.append(
-            f"{len(gaps['cluster'])} gap(s) in the fused cluster attitude (steps > {gap:g} s, not bridged),"
-            f" {sum(r['duration_s'] for r in gaps['cluster']):.1f} s in all; the longest"
-            f" {g['duration_s']:.1f} s from t = {g['start_s']:.3f} s to {g['end_s']:.3f} s"
-            " (heads without data: "
-            + (", ".join(_head_label(run, p) for p in g["heads"]) or "none")
-            + "); see gaps in result.json"
-        )
-    return ClusterStage(
-        t=t,
-        used=used,
-        excluded=tuple(sorted(excluded)),
-        mounts=mounts,
-        fused=fused,
-        limited=limited,
-        model=model,
-        model_limited=model_l,
-        systematics=systematics,
-        sigma_axes=sig,
-        summary=summary,
-        accounting=acc,
-        warnings=tuple(warnings),
-        gaps=gaps,
+    return {"cluster_samples": {"in": int(t.size), "used": int(keep.sum()), "rejected": rejected}}
+
+
+def _cluster_gap_warning(run, cluster_gaps, gap):
+    """The warning about the gaps of the fused cluster attitude: their number, total and longest."""
+    g = max(cluster_gaps, key=lambda r: r["duration_s"])
+    return (
+        f"{len(cluster_gaps)} gap(s) in the fused cluster attitude (steps > {gap:g} s, not bridged),"
+        f" {sum(r['duration_s'] for r in cluster_gaps):.1f} s in all; the longest"
+        f" {g['duration_s']:.1f} s from t = {g['start_s']:.3f} s to {g['end_s']:.3f} s"
+        " (heads without data: "
+        + (", ".join(_head_label(run, p) for p in g["heads"]) or "none")
+        + "); see gaps in result.json"
     )
 
 
