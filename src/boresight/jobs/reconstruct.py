@@ -388,6 +388,51 @@ def reconstruct(
     return ReconstructionOutcome(rec, excluded, settings, "", "")
 
 
+def _read_run_trackers(run_dir, telemetry_map):
+    """The run directory's path, its instrument and its star-tracker records (sorted, deduplicated)."""
+    from ..io.readers import read_instrument
+    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
+
+    run = pathlib.Path(run_dir)
+    if not run.is_dir():
+        raise ParseError("not a run directory", path=run)
+    inst = read_instrument(run / "instrument.toml")
+    tmap = run_telemetry_map(run, telemetry_map)
+    return run, inst, read_run_star_trackers(run, inst, tmap, sort=True, dedupe=True)
+
+
+def _attitude_message(rec, time_scale, epoch_text, extrapolate_s, creation_date):
+    """The AEM of a reconstruction: one segment GCRF → the CCD frame V, quaternion and rate, with the
+    heads used, the extrapolated samples and the reconstruction's warnings in its comments."""
+    from ..io.aem import AemSegment, AttitudeEphemerisMessage
+    from ..io.aem_message import aem_frame_name
+
+    t_ref = epoch_text.rstrip("Z")
+    n_ext = int(rec.extrapolated.sum())
+    comments = [f"q_VI from star trackers {list(rec.heads_used)} with the calibrated q_VA and q_TA"]
+    comments.append("per-sample 3x3 covariance (V axes) in the CSV beside this file")
+    if n_ext:
+        comments.append(f"{n_ext} sample(s) extrapolated beyond the tracker data (bound {extrapolate_s} s)")
+    comments += list(rec.warnings)  # fused samples left out because the heads disagree
+    seg = AemSegment(
+        ref_frame_a="GCRF",
+        ref_frame_b=aem_frame_name("V"),
+        time_system=time_scale,
+        t_ref=t_ref,
+        t_s=rec.t_s,
+        q=rec.q_VI,
+        attitude_type="QUATERNION/ANGVEL",
+        angvel_deg_s=rec.omega_VI_V / DEG,
+        angvel_frame=aem_frame_name("V"),
+        comments=tuple(comments),
+    )
+    return AttitudeEphemerisMessage(
+        creation_date=creation_date or t_ref.split(".")[0],
+        segments=(seg,),
+        comments=("boresight reconstruct: telescope CCD frame attitude and rate",),
+    )
+
+
 def reconstruct_run(
     run_dir,
     calibration_dir,
@@ -449,54 +494,24 @@ def reconstruct_run(
     """
     from .._atomic import write_text_atomic
     from ..frames.eop import EarthOrientation
-    from ..io.aem import AemSegment, AttitudeEphemerisMessage, aem_text
-    from ..io.aem_message import aem_frame_name
-    from ..io.readers import read_instrument
+    from ..io.aem import aem_text
     from ..io.report import ReportHeader
-    from ..io.run_reader import read_run_star_trackers, run_telemetry_map
     from .earth_orientation import eop_record, read_eop_file
     from .reconstruct_report import error_budget, report_body, truth_errors, write_reconstruct_report
 
     if eop is not None and not isinstance(eop, EarthOrientation):
         eop = read_eop_file(eop)
-
-    run = pathlib.Path(run_dir)
-    if not run.is_dir():
-        raise ParseError("not a run directory", path=run)
-    inst = read_instrument(run / "instrument.toml")
-    tmap = run_telemetry_map(run, telemetry_map)
-    st = read_run_star_trackers(run, inst, tmap, sort=True, dedupe=True)
+    run, inst, st = _read_run_trackers(run_dir, telemetry_map)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
     rec, excluded = _reconstruct_heads(
         st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s,
         _report_head_rotations(calibration_dir, q_VA),
     )  # fmt: skip
     epoch_text = st.header["epoch"]
-    t_ref = epoch_text.rstrip("Z")
-    n_ext = int(rec.extrapolated.sum())
-    comments = [f"q_VI from star trackers {list(rec.heads_used)} with the calibrated q_VA and q_TA"]
-    comments.append("per-sample 3x3 covariance (V axes) in the CSV beside this file")
-    if n_ext:
-        comments.append(f"{n_ext} sample(s) extrapolated beyond the tracker data (bound {extrapolate_s} s)")
-    comments += list(rec.warnings)  # fused samples left out because the heads disagree
-    seg = AemSegment(
-        ref_frame_a="GCRF",
-        ref_frame_b=aem_frame_name("V"),
-        time_system=inst.time_scale,
-        t_ref=t_ref,
-        t_s=rec.t_s,
-        q=rec.q_VI,
-        attitude_type="QUATERNION/ANGVEL",
-        angvel_deg_s=rec.omega_VI_V / DEG,
-        angvel_frame=aem_frame_name("V"),
-        comments=tuple(comments),
-    )
-    msg = AttitudeEphemerisMessage(
-        creation_date=creation_date or t_ref.split(".")[0],
-        segments=(seg,),
-        comments=("boresight reconstruct: telescope CCD frame attitude and rate",),
-    )
+    msg = _attitude_message(rec, inst.time_scale, epoch_text, extrapolate_s, creation_date)
     aem_path, csv_path = _output_paths(out_path)
+    # the truth file and the EOP series are checked before the first file is written, so that a
+    # refusal there writes nothing
     err = None if truth_path is None else truth_errors(truth_path, inst.epoch, rec)
     eop_info = eop_record(eop, inst.epoch, float(rec.t_s[0]), float(rec.t_s[-1]))
     write_text_atomic(aem_path, aem_text(msg))
