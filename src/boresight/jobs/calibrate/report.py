@@ -464,13 +464,7 @@ def write_report(st, report_dir, *, truth_path=None):
 
 def _write_report_files(st, report_dir, *, truth_path=None):
     """The files of the report, written into ``report_dir`` (the directory being built)."""
-    from ...io.report import (
-        ReportHeader,
-        rotation_summary,
-        write_index_html,
-        write_residuals_csv,
-        write_result_json,
-    )
+    from ...io.report import ReportHeader, write_index_html, write_residuals_csv, write_result_json
 
     out = pathlib.Path(report_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -487,6 +481,29 @@ def _write_report_files(st, report_dir, *, truth_path=None):
     paths.append(str(write_result_json(out / "result.json", body, header=header)))
     paths.extend(_apm(st, out / "alignment.apm"))
     paths.append(str(write_residuals_csv(out / "residuals.csv", _residuals(st), header=header)))
+    paths.append(
+        str(
+            write_index_html(
+                out / "index.html",
+                header=header,
+                rotations=_rotation_rows(st, truth, truth_path),
+                accounting=body["accounting"],
+                warnings=st.warnings,
+                figures=figures,
+                facts=_page_facts(st),
+                files=report_files(out),
+                tables=_extra_tables(st),
+            )
+        )
+    )
+    return outcome(st, body, report_dir=out, truth=truth, paths=paths)
+
+
+def _rotation_rows(st, truth, truth_path):
+    """The page's rotation table: every q_VA estimate and q_SA, each head's q_TA and q_VT, with the
+    truth where ``truth_path`` is given (``truth`` its comparison)."""
+    from ...io.report import rotation_summary
+
     est = st.estimates
     rows = []
     tr = None if truth is None else truth_rotations(load_truth(truth_path), st.cluster.used)
@@ -523,8 +540,13 @@ def _write_report_files(st, report_dir, *, truth_path=None):
                 axes=V_AXES,
             )
         )
+    return rows
+
+
+def _page_facts(st):
+    """The page's facts: run, roll σ with and without the drifts, the fit, heads, transits, gaps, notes."""
     di = st.drift_info
-    facts = [
+    return [
         ("run directory", str(st.run.run_dir)),
         (
             "roll about the line of sight, 1σ [arcsec]",
@@ -542,22 +564,6 @@ def _write_report_files(st, report_dir, *, truth_path=None):
         ("tracker time-tag offset", st.sensitivity["tracker_time_tag_offset"]["note"]),
         ("frame S", S_DEFINITION),
     ]
-    paths.append(
-        str(
-            write_index_html(
-                out / "index.html",
-                header=header,
-                rotations=rows,
-                accounting=body["accounting"],
-                warnings=st.warnings,
-                figures=figures,
-                facts=facts,
-                files=report_files(out),
-                tables=_extra_tables(st),
-            )
-        )
-    )
-    return outcome(st, body, report_dir=out, truth=truth, paths=paths)
 
 
 def outcome(st, body, *, report_dir="", truth=None, paths=()):
