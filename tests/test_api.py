@@ -27,20 +27,7 @@ from boresight.jobs.reconstruct import reconstruct, reconstruct_run
 from boresight.jobs.refine import RefineOutcome
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import parse_scenario
-
-SHORT = """
-[scenario]
-name = "short-test"
-seed = 5
-[scan]
-duration_s = 200.0
-reference_time_s = 100.0
-[cover]
-open_s = [[0.0, 200.0]]
-[catalog]
-faint_extension = true
-faint_mag_limit = 11.0
-"""
+from tests._scenarios import SHORT
 
 Q_TOL = 1e-12  # rad: the array entry and the run-directory entry give the same q_VA
 

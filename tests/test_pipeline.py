@@ -19,20 +19,7 @@ from boresight.errors import ParseError
 from boresight.jobs.calibrate import CalibrationOutcome, calibrate_run, read_config
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import load_scenario, parse_scenario
-
-SHORT = """
-[scenario]
-name = "short-test"
-seed = 5
-[scan]
-duration_s = 200.0
-reference_time_s = 100.0
-[cover]
-open_s = [[0.0, 200.0]]
-[catalog]
-faint_extension = true
-faint_mag_limit = 11.0
-"""
+from tests._scenarios import SHORT
 
 NO_FIGURES = "[report]\nfigures = false\n"
 

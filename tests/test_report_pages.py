@@ -19,7 +19,7 @@ from tests._html_pages import (
     check_links_resolve,
     needs_browser,
 )
-from tests.test_pipeline import SHORT
+from tests._scenarios import SHORT
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,7 @@ from boresight.io.readers import (
 from boresight.io.telemetry import write_star_trackers_csv, write_telescope_stars_csv
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import parse_scenario
+from tests._scenarios import SMALL
 
 DATA = pathlib.Path(__file__).parent / "data"
 ST = DATA / "star_trackers_small.csv"
@@ -28,18 +29,7 @@ TEL = DATA / "telescope_stars_small.csv"
 INST = DATA / "instrument_small.toml"
 EPOCH = Epoch.from_iso("2026-03-20T00:00:00Z")
 
-SMALL = """
-[scenario]
-name = "small"
-seed = 7
-[scan]
-duration_s = 120.0
-reference_time_s = 60.0
-[cover]
-open_s = [[0.0, 50.0], [70.0, 120.0]]
-[truth]
-attitude_rate_hz = 2.0
-[faults]
+FAULTS = """[faults]
 outlier_fraction = 0.01
 outlier_size_arcsec = 600.0
 sign_flip_fraction = 0.05
@@ -59,7 +49,7 @@ stop_s = 35.0
 @pytest.fixture(scope="module")
 def fault_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
-    simulate_to_dir(parse_scenario(SMALL), d)
+    simulate_to_dir(parse_scenario(SMALL + FAULTS), d)
     return d
 
 

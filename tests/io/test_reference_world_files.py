@@ -11,19 +11,7 @@ from boresight.io.run_writer import write_run
 from boresight.simulation import parse_scenario
 from boresight.simulation.run import simulate
 from boresight.sky import load_csv
-
-SMALL = """
-[scenario]
-name = "small"
-seed = 7
-[scan]
-duration_s = 120.0
-reference_time_s = 60.0
-[cover]
-open_s = [[0.0, 50.0], [70.0, 120.0]]
-[truth]
-attitude_rate_hz = 2.0
-"""
+from tests._scenarios import SMALL
 
 WORLD = """
 [noise]

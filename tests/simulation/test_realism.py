@@ -8,19 +8,7 @@ import pytest
 from boresight.instruments import FieldOfViewError, PeriodicError, SlowErrorSum
 from boresight.simulation import parse_scenario
 from boresight.simulation.world import _ROLES, _generators, build_world
-
-SMALL = """
-[scenario]
-name = "small"
-seed = 7
-[scan]
-duration_s = 120.0
-reference_time_s = 60.0
-[cover]
-open_s = [[0.0, 50.0], [70.0, 120.0]]
-[truth]
-attitude_rate_hz = 2.0
-"""
+from tests._scenarios import SMALL
 
 TRACKERS = """
 [noise]
