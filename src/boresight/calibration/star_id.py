@@ -29,7 +29,8 @@ Algorithm
    the Birge ratio when above 1), and the gate is run again until the statuses stop changing
    (at most ``max_iterations``).
 4. **Decisions** per transit, the first that applies:
-   ``no_attitude`` (q_AI raised DataRangeError at t_s: no cluster attitude there), ``no_consensus`` (the vote found no mode with
+   ``no_attitude`` (q_AI raised DataRangeError at t_s: no cluster attitude there), ``no_consensus``
+   (the vote found no mode with
    ``min_consensus`` supporters: *every* transit is rejected, since a gate from an a-priori σ of
    arcminutes would accept wrong stars; the best candidate is still listed), ``no_candidate``
    (nothing in the wide search),

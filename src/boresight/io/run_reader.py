@@ -223,7 +223,9 @@ def read_run(
     tel_t = np.asarray(tel.t_s)
     if tracker_ends.size:
         tel_t = tel_t[(tel_t >= tracker_ends.min()) & (tel_t <= tracker_ends.max())]
-    orbit, orbit_path = read_run_orbit(run, inst.epoch, telescope_t_s=tel_t, tracker_t_s=tracker_ends, eop=eop)
+    orbit, orbit_path = read_run_orbit(
+        run, inst.epoch, telescope_t_s=tel_t, tracker_t_s=tracker_ends, eop=eop
+    )
     cat_path = _need(run / "catalog.csv")
     catalog = load_csv(cat_path)
     if not tel.mag_band:  # a mapped file without a declared band: the catalog's (docs/flight-data.md)
