@@ -62,10 +62,10 @@ def inconsistent_samples(fused, false_alarm=FUSION_FALSE_ALARM):
     -------
     ndarray of bool, shape (N,)
     """
-    from scipy.stats import chi2 as chi2_dist  # lazily: scipy.stats is slow to import
+    from scipy.special import chdtri  # χ² inverse survival, as scipy.stats.chi2.isf (seconds to import)
 
     with np.errstate(invalid="ignore"):
-        limit = chi2_dist.isf(false_alarm, np.maximum(fused.dof, 1))
+        limit = chdtri(np.maximum(fused.dof, 1), false_alarm)
         return fused.valid & (fused.dof > 0) & ~(fused.chi2 <= limit)
 
 

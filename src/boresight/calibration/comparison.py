@@ -41,12 +41,12 @@ class Difference:
 
 def compare_rotations(name, q_a, cov_a, q_b, cov_b, *, alpha=0.01):
     """:class:`Difference` of two independent estimates of one rotation (V axes)."""
-    from scipy.stats import chi2 as chi2_dist
+    from scipy.special import chdtrc  # χ² survival function, as scipy.stats.chi2.sf (not imported)
 
     delta = rotvec_from_quat(compose(np.asarray(q_b, float), conj(np.asarray(q_a, float))))
     cov = np.asarray(cov_a, float) + np.asarray(cov_b, float)
     chi2 = float(delta @ np.linalg.solve(cov, delta))
-    p = float(chi2_dist.sf(chi2, 3))
+    p = float(chdtrc(3, chi2))
     return Difference(
         name=name, delta=delta, cov=0.5 * (cov + cov.T), chi2=chi2, p_value=p, significant=p < alpha
     )
