@@ -5,6 +5,7 @@ with the original's. The orbit enters calibrate only through the orbital aberrat
 rad), so a velocity error δv moves q_VA by at most δv/c: 3e-9 rad per m/s.
 """
 
+import json
 import math
 
 import numpy as np
@@ -195,3 +196,48 @@ def test_table_of_the_run_epoch_is_unchanged(acac):
     assert a.metadata["samples_used"] == a.metadata["samples_in_file"] == 101
     t = tabulate(a, [0.0, 1000.0])
     assert t.t_s[-1] == 1000.0
+
+
+def test_calibrate_eop_puts_an_sp3_orbit_in_gcrs_and_says_so(acac, tmp_path):
+    """``calibrate --eop``: an SP3 file written in ITRS with a real Earth orientation (UT1 − UTC =
+    −0.35 s, polar motion 0.1-0.4") reads back onto the simulated GCRS orbit only with that series;
+    result.json ``earth_orientation`` states the series, or the zero default and what it costs."""
+    from boresight.cli import main
+    from boresight.frames.eop import EarthOrientation
+
+    run, world, q_VA = acac
+    mjd0 = float(np.floor(world.epoch.jd(0.0, "UTC")[0] + world.epoch.jd(0.0, "UTC")[1] - 2400000.5))
+    eop = EarthOrientation(
+        mjd_utc=mjd0 + np.arange(-3.0, 4.0),
+        dut1_s=np.full(7, -0.35),
+        xp_arcsec=np.full(7, 0.12),
+        yp_arcsec=np.full(7, 0.41),
+        source="test series",
+    )
+    d = _copy_without_orbit(run, tmp_path / "run")
+    tab = _wide_table(world, -6 * 3600.0, 1600.0)
+    r_E = itrs_from_gcrs(tab.epoch, tab.t_s, tab.r_I, eop=eop)
+    _write_sp3(d / "orbit.sp3", tab.epoch, tab.t_s, r_E, sat="L42", time_system="UTC")
+    t = np.linspace(0.0, 1000.0, 201)
+    r_true = world.orbit.position_velocity_I(t)[0]
+    with_eop = read_run(d, eop=eop).orbit.position_velocity_I(t)[0]
+    without = read_run(d).orbit.position_velocity_I(t)[0]
+    assert np.linalg.norm(with_eop - r_true, axis=-1).max() < 0.01  # mm rounding of the SP3 file
+    assert np.linalg.norm(without - r_true, axis=-1).max() > 100.0  # 0.35 s of rotation: ~160 m
+
+    out = run_stages(d)  # the orbit enters only through the orbital aberration
+    assert _angle(out.estimates["direct"].q, q_VA) < 1e-9
+    from boresight.jobs.calibrate import calibrate_run
+    from boresight.jobs.calibrate.pipeline import _earth_orientation
+
+    calibrate_run(d, tmp_path / "rep", eop=eop)
+    rec = json.loads((tmp_path / "rep" / "result.json").read_text())["earth_orientation"]
+    assert rec["used"] is True
+    assert rec["source"] == eop.describe()
+    assert rec["dut1_s"] == pytest.approx([-0.35, -0.35])
+    assert main(["calibrate", str(d), "-o", str(tmp_path / "rep0"), "-q"]) == 0
+    rec0 = json.loads((tmp_path / "rep0" / "result.json").read_text())["earth_orientation"]
+    assert rec0["used"] is True
+    assert "no EOP file given" in rec0["note"]
+    assert "orbital aberration" in rec0["note"]
+    assert _earth_orientation(None, read_run(run))["used"] is False  # orbit.csv: GCRS, nothing to rotate

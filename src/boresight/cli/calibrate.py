@@ -41,6 +41,12 @@ def add_arguments(p):
         help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
         "when present; docs/flight-data.md)",
     )
+    p.add_argument(
+        "--eop",
+        metavar="FILE",
+        help="IERS Earth orientation (finals2000A or EOP 14/20 C04) for an orbit.sp3 or orbit.tle "
+        "(default: UT1-UTC and polar motion zero, stated in result.json)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -54,6 +60,7 @@ def run(args):
         progress=progress_printer(args.quiet, "calibrate"),
         strict=args.strict,
         telemetry_map=args.telemetry_map,
+        eop=args.eop,
     )
     print(format_summary(outcome))
     print(f"\nwrote {len(outcome.paths)} files to {args.output}")

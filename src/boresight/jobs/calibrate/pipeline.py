@@ -237,8 +237,41 @@ def _finish(st, report_dir, truth_path, progress):
     return dataclasses.replace(outcome, timings_s=timings)
 
 
+def _earth_orientation(eop, run):
+    """What result.json says of the Earth orientation: used only to put an SP3 (Earth-fixed) orbit in
+    GCRS and for a TLE's UT1; star directions and a GCRS orbit (csv, OEM) do not depend on it."""
+    from ..earth_orientation import eop_record
+
+    source = (getattr(run.orbit, "metadata", None) or {}).get("orbit_source")
+    t = run.telescope.t_s
+    used = source in ("sp3", "tle")
+    if not used:
+        return {
+            "used": False,
+            "source": None if eop is None else eop.describe(),
+            "note": "not used: the orbit is inertial (GCRS) and the star directions do not depend on the "
+            "Earth's orientation",
+        }
+    rec = eop_record(eop, run.instrument.epoch, float(t.min()), float(t.max()))
+    if eop is None:  # what zero EOP costs here: the orbit's position, not the star directions
+        rec["note"] = (
+            f"no EOP file given: UT1 - UTC and polar motion taken as zero for the {source} orbit's "
+            f"ITRS → GCRS rotation; its position errs by up to {rec['max_equator_shift_m']:.0f} m, which "
+            "changes the orbital aberration by < 0.001 arcsec (give --eop FILE to remove it)"
+        )
+    return {"used": True, **rec}
+
+
 def calibrate_run(
-    run_dir, report_dir, *, config=None, truth_path=None, progress=None, strict=False, telemetry_map=None
+    run_dir,
+    report_dir,
+    *,
+    config=None,
+    truth_path=None,
+    progress=None,
+    strict=False,
+    telemetry_map=None,
+    eop=None,
 ):
     """Calibrate a run directory and write the report directory.
 
@@ -261,6 +294,9 @@ def calibrate_run(
         and counted by reason in the accounting).
     telemetry_map : path-like, optional
         Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
+    eop : EarthOrientation or path-like, optional
+        IERS Earth orientation (finals2000A or EOP C04 file) for an ``orbit.sp3`` (ITRS → GCRS) or
+        ``orbit.tle`` (UT1 − UTC); default zero, stated in result.json ``earth_orientation``.
 
     Returns
     -------
@@ -273,9 +309,15 @@ def calibrate_run(
     InputError
         Data that cannot be calibrated (fewer than 2 heads together, too few identified transits).
     """
+    from ...frames.eop import EarthOrientation
+    from ..earth_orientation import read_eop_file
+
+    if eop is not None and not isinstance(eop, EarthOrientation):
+        eop = read_eop_file(eop)
     st = _chain(
-        lambda: run_data(load_run(run_dir, strict=strict, telemetry_map=telemetry_map)),
+        lambda: run_data(load_run(run_dir, strict=strict, eop=eop, telemetry_map=telemetry_map)),
         _config(config),
         progress,
     )
+    st = dataclasses.replace(st, earth_orientation=_earth_orientation(eop, st.run))
     return _finish(st, report_dir, truth_path, progress)

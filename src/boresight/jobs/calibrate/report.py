@@ -293,6 +293,8 @@ def result_body(st, truth):
         "accounting": _accounting(st),
         "warnings": list(st.warnings),
     }
+    if st.earth_orientation is not None:
+        body["earth_orientation"] = st.earth_orientation
     if truth is not None:
         body["truth"] = {k: v for k, v in truth.items() if not k.startswith("_")}
     return body

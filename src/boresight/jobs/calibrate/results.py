@@ -186,3 +186,4 @@ class StageResults:
     warnings: tuple
     timings_s: dict
     sensitivity: dict
+    earth_orientation: dict | None = None  # result.json's record; set by calibrate_run
