@@ -84,6 +84,44 @@ def test_drift_prediction_matches_the_simulated_tdi_drift(scenario):
     assert np.max(np.abs(dr.J_s + dr.J_e)) < 1e-3 * np.max(np.abs(dr.J_s))
 
 
+def test_drift_prediction_follows_the_aberration_turning_over_the_accumulation():
+    """In LEO the observer's velocity turns by ~9 m/s over the 1.1-s accumulation, so each star's
+    apparent direction moves by ~0.006" while its charge is collected: 0.014 px of drift, what a
+    roll of ~20" would give. The simulator's TDI registration (Newton crossing of both zone edges
+    with the direction evaluated at each iterate) is the oracle: with ``u_I_rate`` the drift residuals
+    at the true attitude and q_VA are noise with zero mean; without, their mean is off by the
+    predicted shift."""
+    from boresight.attitude import identity_quat
+    from boresight.calibration.transits import transits_from_registrations
+    from boresight.instruments import register_transits
+
+    g0 = acac.build(seed=3).geometry
+    rng = np.random.default_rng(11)
+    u_I, mag, t_star = acac.stars(g0, rng, 400)
+    rate = 3.1e-8 * np.cross(u_I, [0.0, 0.0, 1.0])  # 9.3 m/s / c per 1.1 s, about the pole
+    rate /= np.linalg.norm(np.cross(u_I, [0.0, 0.0, 1.0]), axis=1, keepdims=True)
+
+    def u_at(i, t):
+        return u_I[i] + rate[i] * (np.asarray(t) - t_star[i])[..., None]
+
+    reg = register_transits(
+        g0, identity_quat(), acac.q_BI, acac.omega_BI_B, u_at, mag, np.arange(mag.size), t_star,
+        rng=rng, cover_open=acac.COVER,
+    )  # fmt: skip
+    k = reg.star_index
+    u_s = u_at(k, reg.t_s)
+    q_VA = compose(g0.q_VS, conj(acac.Q_AB))
+    plain = transits_from_registrations(reg, g0.nominal(), u_s)
+    moving = replace(plain, u_I_rate=rate[plain.star_id])  # star_id: the registration's star index
+    a = drift_rows(plain, acac.q_AI_true, g0.nominal(), q_VA)
+    b = drift_rows(moving, acac.q_AI_true, g0.nominal(), q_VA)
+    se = b.sigma.mean() / np.sqrt(b.sigma.size)
+    assert abs(np.mean(b.residual)) < 3.5 * se
+    shift = np.mean(a.residual - b.residual)
+    assert abs(shift) > 10 * se  # left out, the turning aberration is a roll-like drift offset
+    print(f"drift offset of the turning aberration: {shift:.4f} px (noise of the mean {se:.4f} px)")
+
+
 def test_drift_rows_inform_the_roll_and_stay_honest(scenario):
     sc = scenario
     pos = solve_alignment(sc.transits, sc.cluster)

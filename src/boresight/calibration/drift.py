@@ -121,9 +121,13 @@ def drift_rows(transits, q_AI, geometry, q_VA):
     t_e = t_s - geometry.tdi_length_m / speed
     C_e = dcm_from_quat(q_AI(t_e))
     p = geometry.pixel_pitch_m
+    # the star's apparent direction at t_e: the aberration turns with the observer's velocity over the
+    # accumulation (0.014 px of drift in LEO, i.e. ~20" of roll if left out)
+    u_e = u_I + transits.u_I_rate[use] * (t_e - t_s)[:, None]
+    u_e /= np.linalg.norm(u_e, axis=1, keepdims=True)
 
     def drift(C_VA_, C_s_, C_e_):
-        return (_x(geometry, C_VA_, C_s_, u_I)[0][:, 0] - _x(geometry, C_VA_, C_e_, u_I)[0][:, 0]) / p
+        return (_x(geometry, C_VA_, C_s_, u_I)[0][:, 0] - _x(geometry, C_VA_, C_e_, u_e)[0][:, 0]) / p
 
     d_hat = drift(C_VA, C_s, C_e)
     A = np.empty((t_s.size, 3))

@@ -43,6 +43,10 @@ class MatchedTransits:
         Catalog ids (for the reports).
     usable : ndarray of bool, shape (K,)
         False for transits to leave out (rejected upstream); they keep their place in the windows.
+    u_I_rate : ndarray, shape (K, 3), optional
+        Rate of change of the apparent direction at ``t_s`` [1/s] (the aberration turns with the
+        observer's velocity: ~9 m/s over a 1.1-s accumulation in LEO, 0.006", a drift of 0.014 px);
+        :mod:`.drift` predicts the image at the start of the accumulation with it. Default zero.
     """
 
     t_s: np.ndarray
@@ -54,6 +58,7 @@ class MatchedTransits:
     x2_m: np.ndarray
     star_id: np.ndarray
     usable: np.ndarray
+    u_I_rate: np.ndarray | None = None
 
     def __post_init__(self):
         t = as_float64(self.t_s, "t_s")
@@ -75,6 +80,11 @@ class MatchedTransits:
             a = as_float64(getattr(self, name), name)
             a = np.broadcast_to(a, (K,)).copy()
             arrays[name] = a
+        rate = np.zeros((K, 3)) if self.u_I_rate is None else as_float64(self.u_I_rate, "u_I_rate", (3,))
+        if rate.shape != (K, 3):
+            raise InputError(f"expected u_I_rate of shape ({K}, 3), got {rate.shape}")
+        check_finite(rate, "u_I_rate", t=t)
+        arrays["u_I_rate"] = rate
         check_finite(t, "t_s", components=0)
         for name in ("drift_px", "x2_m"):
             check_finite(arrays[name], name, components=0)

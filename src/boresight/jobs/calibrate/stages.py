@@ -577,7 +577,22 @@ def matched_transits(run, geometry, res, cfg):
         x2_m=ccd_from_pixel(geometry, chip, col)[..., 0],
         star_id=np.array([int(x) for x in res.catalog_id[m]], dtype=np.int64),
         usable=True,
+        u_I_rate=_apparent_direction_rate(run, geometry, res, m),
     ), m
+
+
+def _apparent_direction_rate(run, geometry, res, rows):
+    """d u_I / dt [1/s] of the matched stars ``rows`` over their accumulation: the apparent direction
+    one accumulation time earlier (same aberration model as at t_s) differenced with the one at t_s."""
+    from ...sky import apparent_directions_per_star
+
+    T = geometry.tdi_stages * geometry.line_period_s
+    t = run.telescope.t_s[rows] - T
+    r, v = run.orbit.position_velocity_I(t)
+    before = apparent_directions_per_star(
+        run.catalog, res.catalog_index[rows], run.epoch, t, pos_I_m=r, vel_I_m_s=v
+    ).u_I
+    return (res.u_star_I[rows] - before) / T
 
 
 # -------------------------------------------------------------------------------------------- stage 5
