@@ -276,6 +276,22 @@ def test_roll_with_drift_reaches_its_bound_in_the_richer_world(richer):
     assert _sigma_over_crlb(richer)[0] <= 1.25
 
 
+@pytest.mark.slow
+def test_roll_with_drift_reaches_its_bound_with_a_50_s_smoother(richer, tmp_path):
+    """The same run with the cluster smoothed over 401 samples (50 s at 8 Hz, [cluster]
+    smoother_window): the tracker-derived rate is then good enough for the drift's roll information,
+    σ/CRLB ≤ 1.25 on every axis (measured 1.13 / 0.97 / 0.99); the σ of this setting holds over 200
+    seeds (docs/accuracy.md)."""
+    run = pathlib.Path(richer.report_dir).parent / "run"
+    cfg = tmp_path / "cluster.toml"
+    cfg.write_text("[cluster]\nsmoother_window = 401\n")
+    out = calibrate_run(run, tmp_path / "rep", config=cfg, truth_path=run / "truth.json")
+    ratio = _sigma_over_crlb(out)
+    print("richer world, 50-s smoother: direct q_VA σ/CRLB", ratio)
+    assert np.all(ratio <= 1.25), ratio
+    assert np.all(np.abs(_err_sigma(out)) < 3.0)
+
+
 def _variant(extra, tmp_path, name):
     text = _modelled_text() + "\n" + extra
     d = tmp_path / name

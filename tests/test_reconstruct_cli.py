@@ -131,6 +131,25 @@ def test_default_times_cover_each_stretch(run_and_cal, tmp_path):
     assert res.heads_excluded == ((2, "no_calibrated_mount"), (3, "no_calibrated_mount"))
 
 
+def test_smoother_window_of_the_pass(run_and_cal, tmp_path, capsys):
+    """``--smoother-window N`` replaces the calibration's window for this pass (recorded with its
+    source); a window that is not an odd integer above the order is one line, exit 2, nothing written."""
+    run, cal = run_and_cal
+    res = reconstruct_run(run, cal, tmp_path / "w.aem", smoother_window=61)
+    assert res.settings["smoother_window"] == 61
+    assert res.settings["source"].endswith("smoother_window 61 given to this job")
+    default = reconstruct_run(run, cal, tmp_path / "d.aem").reconstruction
+    assert not np.array_equal(res.reconstruction.q_VI, default.q_VI)  # the window is used
+    out = tmp_path / "bad.aem"
+    for bad in ("60", "3"):
+        argv = ["reconstruct", str(run), "--calibration", str(cal), "-o", str(out), "--smoother-window", bad]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "smoother window" in err
+        assert "Traceback" not in err
+    assert not out.exists()
+
+
 def test_report_directory_with_the_error_budget_and_the_truth(run_and_cal, tmp_path, capsys):
     run, cal = run_and_cal
     out = tmp_path / "scan.aem"

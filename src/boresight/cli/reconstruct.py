@@ -59,6 +59,14 @@ def add_arguments(p):
         "Earth-fixed use (q_VI itself is inertial)",
     )
 
+    p.add_argument(
+        "--smoother-window",
+        type=int,
+        metavar="N",
+        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
+        "result.json; docs/accuracy.md)",
+    )
+
 
 def run(args):
     """Run :func:`~boresight.jobs.reconstruct.reconstruct_run` on the grid or times given; print a summary."""
@@ -85,6 +93,7 @@ def run(args):
         truth_path=args.truth,
         eop=args.eop,
         telemetry_map=args.telemetry_map,
+        smoother_window=args.smoother_window,
     )
     rec = out.reconstruction
     sig = np.median(rec.sigma_arcsec, axis=0)

@@ -30,6 +30,14 @@ def add_arguments(p):
         "(default: UT1-UTC and polar motion zero, stated in the report)",
     )
 
+    p.add_argument(
+        "--smoother-window",
+        type=int,
+        metavar="N",
+        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
+        "result.json; docs/accuracy.md)",
+    )
+
 
 def run(args):
     """Run :func:`~boresight.jobs.refine.refine_run` and print the warm-minus-cold summary."""
@@ -42,6 +50,7 @@ def run(args):
         alpha=args.alpha,
         creation_date=args.creation_date,
         eop=args.eop,
+        smoother_window=args.smoother_window,
     )
     b = out.body
     w = b["estimates"]["q_VA_warm"]

@@ -149,6 +149,29 @@ def read_calibration(report_dir):
     return np.array(va.q), np.array(va.cov_rad2), q_TA, settings
 
 
+def with_smoother_window(settings, window):
+    """The calibration's cluster settings with the smoother window replaced by ``window`` (None: kept).
+
+    The window is the job's own choice: it sets the noise and the edge behaviour of the pass's cluster
+    attitude, not the frame A, so a pass shorter than the calibration's window (or a calibration
+    smoothed longer for the drift's rate, docs/accuracy.md) may take another. An odd integer in
+    5 .. 100001 above the smoother order.
+    """
+    if window is None:
+        return settings
+    ok = isinstance(window, (int, np.integer)) and not isinstance(window, bool)
+    if not ok or window % 2 == 0 or not 5 <= window <= 100001 or window <= settings["smoother_order"]:
+        raise InputError(
+            f"smoother window {window!r}: expected an odd integer in 5 .. 100001 above the smoother order "
+            f"{settings['smoother_order']}"
+        )
+    return {
+        **settings,
+        "smoother_window": int(window),
+        "source": f"{settings['source']}; smoother_window {int(window)} given to this job",
+    }
+
+
 def read_times_file(path, epoch=None, time_scale=None):
     """Query times [s] from a times CSV (module docstring); ParseError naming file, line and field."""
     from .._lexing import check_columns, check_increasing, parse_header, parse_records, read_text_lines
@@ -449,6 +472,7 @@ def reconstruct_run(
     eop=None,
     figures=True,
     telemetry_map=None,
+    smoother_window=None,
 ):
     """Reconstruct q_VI(t), ω_VI_V(t) and their covariance; write the AEM and the CSV (module docstring).
 
@@ -478,6 +502,9 @@ def reconstruct_run(
         Write the error-budget figure (default True).
     telemetry_map : path-like, optional
         Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
+    smoother_window : int, optional
+        The cluster smoother's window [samples] for this pass (default: the calibration's;
+        :func:`with_smoother_window`).
 
     Returns
     -------
@@ -503,6 +530,7 @@ def reconstruct_run(
         eop = read_eop_file(eop)
     run, inst, st = _read_run_trackers(run_dir, telemetry_map)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
+    settings = with_smoother_window(settings, smoother_window)
     rec, excluded = _reconstruct_heads(
         st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s,
         _report_head_rotations(calibration_dir, q_VA),

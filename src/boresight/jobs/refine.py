@@ -464,6 +464,7 @@ def refine_run(
     creation_date=None,
     eop=None,
     figures=True,
+    smoother_window=None,
 ):
     """Warm q_VA from the run's polygon pass and the calibration's cold q_VA (module docstring).
 
@@ -493,6 +494,9 @@ def refine_run(
         polar motion, stated in the report with its size.
     figures : bool
         Write ``figures/`` and show them on the page (default True).
+    smoother_window : int, optional
+        The cluster smoother's window [samples] for the pass (default: the calibration's;
+        :func:`boresight.jobs.reconstruct.with_smoother_window`).
 
     Returns
     -------
@@ -511,13 +515,14 @@ def refine_run(
     from ..frames.eop import EarthOrientation
     from ..io.report import ReportHeader
     from .earth_orientation import eop_record, read_eop_file
-    from .reconstruct import read_calibration
+    from .reconstruct import read_calibration, with_smoother_window
 
     if eop is not None and not isinstance(eop, EarthOrientation):
         eop = read_eop_file(eop)
     run, data, points, gt, reg = _read_polygon_pass(run_dir)
     inst = data.instrument
     q_VA_cold, cov_cold, q_TA, settings = read_calibration(calibration_dir)
+    settings = with_smoother_window(settings, smoother_window)
     # the cold pass: the cluster attitude over the pass with the calibrated (cold) head mounts
     t_lo, t_hi = float(gt.t_s[0]) - float(margin_s), float(gt.t_s[-1]) + float(margin_s)
     model, cl_info = _pass_cluster(data.star_trackers, inst, q_TA, settings, t_lo, t_hi)
