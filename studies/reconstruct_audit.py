@@ -33,7 +33,7 @@ def _scenario_text():
     return text.replace("warm_shift_arcsec = [3.0, -3.5, 2.0]", "warm_shift_arcsec = [0.0, 0.0, 0.0]")
 
 
-def one(seed, out):
+def one(seed, out, calibration_window=None, pass_window=None):
     from boresight.jobs.calibrate import calibrate_run
     from boresight.jobs.reconstruct import reconstruct_run
     from boresight.jobs.simulate import simulate_to_dir
@@ -44,10 +44,11 @@ def one(seed, out):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         simulate_to_dir(parse_scenario(SCENARIO_TEXT), d / "run", seed=seed)
-        (d / "cfg.toml").write_text(CONFIG)
+        extra = "" if calibration_window is None else f"[cluster]\nsmoother_window = {calibration_window}\n"
+        (d / "cfg.toml").write_text(CONFIG + extra)
         calibrate_run(d / "run", d / "cal", config=d / "cfg.toml")
         rec = reconstruct_run(d / "run", d / "cal", d / "rec.aem", start_s=3770.0, stop_s=3829.5, step_s=0.5,
-                              report_dir=d / "rec", figures=False)  # fmt: skip
+                              report_dir=d / "rec", figures=False, smoother_window=pass_window)  # fmt: skip
     r = rec.reconstruction
     truth = json.loads((d / "run" / "truth.json").read_text())
     q_true = np.array(_truth_q_VI(truth, r.t_s))
@@ -85,6 +86,8 @@ def main():
     ap.add_argument("--out", default="reconstruct-audit")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--summarize")
+    ap.add_argument("--calibration-window", type=int, help="[cluster] smoother_window of the calibration")
+    ap.add_argument("--pass-window", type=int, help="reconstruct --smoother-window (default: the calibration's)")
     a = ap.parse_args()
     if a.summarize:
         return summarize(pathlib.Path(a.summarize))
@@ -93,7 +96,9 @@ def main():
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     with cf.ProcessPoolExecutor(a.workers, initializer=_init, initargs=(SCENARIO_TEXT,)) as ex:
-        futs = {ex.submit(one, s, str(out)): s for s in range(lo, hi + 1)}
+        futs = {
+            ex.submit(one, s, str(out), a.calibration_window, a.pass_window): s for s in range(lo, hi + 1)
+        }
         with open(out / "runs.jsonl", "a") as f:
             for fu in cf.as_completed(futs):
                 try:

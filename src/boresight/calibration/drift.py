@@ -26,7 +26,10 @@ Measurement model (transit k, error conventions of :mod:`.alignment_model`)
 with ``d̂_k`` the drift predicted from the estimates by the nominal telescope geometry
 (:func:`boresight.instruments.ccd_velocity` positions at t_s and at ``t_e = t_s − L/ẋ3``, L the TDI
 zone length) and the sensitivities A (to the q_VA error δ), J_s, J_e (to cluster errors at t_s and
-t_e) by central differences of that prediction.
+t_e) by central differences of that prediction. The position at t_e takes the star's apparent
+direction at t_e, ``u_I + u̇_I (t_e − t_s)`` (``MatchedTransits.u_I_rate``): in LEO the aberration
+turns with the orbital velocity by ~0.006" over the accumulation, 0.014 px of drift, which left out
+would bias the roll by ~20" (docs/accuracy.md).
 """
 
 from dataclasses import dataclass
