@@ -256,7 +256,7 @@ def _earth_orientation(eop, run):
     if eop is None:  # what zero EOP costs here: the orbit's position, not the star directions
         rec["note"] = (
             f"no EOP file given: UT1 - UTC and polar motion taken as zero for the {source} orbit's "
-            f"ITRS → GCRS rotation; its position errs by up to {rec['max_equator_shift_m']:.0f} m, which "
+            f"rotation into GCRS; its position errs by up to {rec['max_equator_shift_m']:.0f} m, which "
             "changes the orbital aberration by < 0.001 arcsec (give --eop FILE to remove it)"
         )
     return {"used": True, **rec}
