@@ -50,9 +50,9 @@ from boresight.simulation import parse_scenario
 
 mag = json.loads(sys.argv[1])
 text = resources.files("boresight.simulation").joinpath("data", "paper-acac.toml").read_text("utf-8")
-# the cover opens 2 s late and closes 2 s early: with a dense sky some star is registered after the
-# scan's end (outside the simulated orbit table, which calibrate refuses) or accumulates from before
-# the first tracker sample (its drift row is then undefined): docs/performance.md
+# the cover opens 2 s late and closes 2 s early, as in the first tables of docs/performance.md, so
+# that K stays comparable (calibrate now rejects, counted, a star registered past the data's end or
+# accumulated from before the first tracker sample: these once stopped the run)
 text = text.replace("[[0.0, 100.0],", "[[2.0, 100.0],", 1).replace("[900.0, 1000.0]]", "[900.0, 998.0]]", 1)
 if mag is not None:
     text = re.sub(r"(?m)^mag_limit = 9\.5", f"mag_limit = {mag}", text)  # [telescope]
