@@ -54,6 +54,12 @@ def _edit_record(path, row, col, value):
     _write_lines(path, lines)
 
 
+def _append_bad_catalog_records(path):
+    """Two stars no transit sees, each with a record-level defect: a NaN magnitude, an RA of 400°."""
+    with path.open("a") as f:
+        f.write("9000000000000000001,10.0,20.0,nan,,,,0.0\n9000000000000000002,400.0,20.0,8.0,,,,0.0\n")
+
+
 def _cut_final_newline(path):
     path.write_bytes(path.read_bytes().rstrip(b"\n"))
 
@@ -346,6 +352,12 @@ CASES = [
         "no line end",
     ),
     (
+        "s26-catalog-bad-record-strict",
+        _calib("--strict"),
+        lambda c: _append_bad_catalog_records(c["run"] / "catalog.csv"),
+        ("catalog.csv", "field mag", "expected a finite number"),
+    ),
+    (
         "s23-star-trackers-empty",
         _calib(),
         lambda c: (c["run"] / "star_trackers.csv").write_text(""),
@@ -444,7 +456,9 @@ CASES = [
         "s09-no-transit-inside-tracker-data",
         _calib(),
         lambda c: _shift_times(c["run"] / "telescope_stars.csv", 5000.0),
-        "supply an orbit covering the whole run",  # the orbit check comes first now
+        # registrations outside the tracker data need no orbit (they have no attitude): the check of
+        # the time spans says what is wrong
+        ("none of the 46 telescope registrations", "lies inside the fused star-tracker data"),
     ),
     # §28: a calibration report read back
     (
@@ -739,3 +753,23 @@ def test_transits_at_the_data_edges_are_rejected_not_fatal(base, tmp_path, capsy
     assert doc["star_id"]["counts"]["no_attitude"] == clean["star_id"]["counts"]["no_attitude"] + 2
     assert doc["accounting"]["telescope_stars"]["used"] == clean["accounting"]["telescope_stars"]["used"] + 2
     assert doc["estimates"]["q_VA"]["q"] == clean["estimates"]["q_VA"]["q"]
+
+
+def test_a_bad_catalog_record_is_rejected_and_counted(base, tmp_path, capsys):
+    """Without --strict a catalog star with a record-level defect is dropped and counted by reason in
+    the accounting, and the calibration is the clean run's (the stars are seen by no transit)."""
+    run, report = base
+    bad = tmp_path / "run"
+    shutil.copytree(run, bad)
+    _append_bad_catalog_records(bad / "catalog.csv")
+    out = tmp_path / "out"
+    assert main(["calibrate", str(bad), "-o", str(out), "-q"]) == 0
+    doc = json.loads((out / "result.json").read_text())
+    clean = json.loads((report / "result.json").read_text())
+    cat = doc["accounting"]["catalog"]
+    assert cat["in"] == clean["accounting"]["catalog"]["in"] + 2
+    assert cat["used"] == clean["accounting"]["catalog"]["used"]
+    assert cat["rejected"]["non_finite"] == 1
+    assert cat["rejected"]["out_of_range"] == 1
+    assert doc["estimates"]["q_VA"]["q"] == clean["estimates"]["q_VA"]["q"]
+    assert "catalog" in capsys.readouterr().out  # the accounting table lists the stream

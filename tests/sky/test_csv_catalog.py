@@ -126,3 +126,32 @@ def test_csv_fuzz_only_parse_errors(tmp_path_factory, text):
     f.write_text(HEADER + COLS + text, encoding="utf-8")
     with contextlib.suppress(ParseError):
         load_csv(f)
+
+
+def test_record_defects_are_rejected_and_counted_when_not_strict(tmp_path):
+    """``strict=False``: each record-level defect drops its star and counts the reason; the good
+    stars are read as in a clean file; a file-level defect (a duplicate id) still raises."""
+    from boresight.sky.csv_catalog import CATALOG_REJECTION_REASONS
+
+    good = "1,10,20,5,1,2\n4,13,23,8,,\n"
+    bad = "2,11,21\n,12,22,6,1,2\n3,12,22,inf,1,2\n5,361,0,5,1,2\n6,14,24,7,1,\n"
+    f = tmp_path / "c.csv"
+    f.write_text(HEADER + COLS + good[:14] + bad + good[14:])
+    rejected = dict.fromkeys(CATALOG_REJECTION_REASONS, 0)
+    cat = load_csv(f, strict=False, rejected=rejected)
+    assert rejected == {
+        "bad_field_count": 1,
+        "empty_id": 1,
+        "non_finite": 1,
+        "out_of_range": 1,
+        "pm_incomplete": 1,
+    }
+    (tmp_path / "g.csv").write_text(HEADER + COLS + good)
+    clean = load_csv(tmp_path / "g.csv")
+    np.testing.assert_array_equal(cat.ids, clean.ids)
+    np.testing.assert_array_equal(cat.u_I, clean.u_I)
+    with pytest.raises(ParseError, match=r"c\.csv:6:"):  # strict (the default): the first defect
+        load_csv(f)
+    f.write_text(HEADER + COLS + good + "1,11,21,6,1,2\n")
+    with pytest.raises(ParseError, match="duplicate id"):
+        load_csv(f, strict=False, rejected={})

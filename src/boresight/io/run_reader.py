@@ -34,6 +34,7 @@ import numpy as np
 from .._checks import path_kind
 from ..errors import ParseError
 from ..sky import load_csv
+from ..sky.csv_catalog import CATALOG_REJECTION_REASONS
 from ._telemetry_common import StreamAccounting
 from .instrument_reader import InstrumentDescription, read_instrument
 from .run_orbit import read_run_orbit
@@ -227,7 +228,8 @@ def read_run(
         run, inst.epoch, telescope_t_s=tel_t, tracker_t_s=tracker_ends, eop=eop
     )
     cat_path = _need(run / "catalog.csv")
-    catalog = load_csv(cat_path)
+    cat_rejected = dict.fromkeys(CATALOG_REJECTION_REASONS, 0)
+    catalog = load_csv(cat_path, strict=strict, rejected=cat_rejected)
     if not tel.mag_band:  # a mapped file without a declared band: the catalog's (docs/flight-data.md)
         tel = dataclasses.replace(tel, mag_band=catalog.mag_band or "")
     if catalog.mag_band and catalog.mag_band != tel.mag_band:
@@ -243,7 +245,7 @@ def read_run(
     n_orb = int(orbit.t_s.size)
     acc["orbit"] = StreamAccounting("orbit", n_orb, n_orb, {}, {})
     n_cat = len(catalog.ids)
-    acc["catalog"] = StreamAccounting("catalog", n_cat, n_cat, {}, {})
+    acc["catalog"] = StreamAccounting("catalog", n_cat + sum(cat_rejected.values()), n_cat, cat_rejected, {})
     return RunData(
         run_dir=str(run),
         instrument=inst,

@@ -18,7 +18,7 @@ from ..constants import DEG, MAS
 from ..errors import InputError, ParseError
 from .catalog import Catalog, radec_from_unit, unit_from_radec
 
-__all__ = ["MAX_CATALOG_BYTES", "load_csv", "write_csv"]
+__all__ = ["CATALOG_REJECTION_REASONS", "MAX_CATALOG_BYTES", "load_csv", "write_csv"]
 
 MAX_CATALOG_BYTES = 1 << 30
 """Largest catalog CSV read [bytes] (~10 M stars)."""
@@ -79,7 +79,7 @@ def _csv_header(path, lines):
     return frame, epoch, info, body_start
 
 
-def load_csv(path):
+def load_csv(path, *, strict=True, rejected=None):
     """Load a user catalog from CSV.
 
     Format (UTF-8, optional BOM, LF or CRLF)::
@@ -97,6 +97,11 @@ def load_csv(path):
     Integer ids stay integers, otherwise strings. Any defect (unknown column or header key, wrong
     field count, non-numeric or non-finite value, RA outside [0, 360), |Dec| > 90, one pm component
     without the other, duplicate id) raises :class:`ParseError` with file, line and field.
+
+    With ``strict=False`` and a dict ``rejected``, a record-level defect (wrong field count, empty id,
+    a non-finite or out-of-range value, one proper-motion component alone:
+    :data:`CATALOG_REJECTION_REASONS`) drops that star and counts it in ``rejected[reason]``; a
+    file-level defect (header, columns, encoding, truncation, a duplicate id) still raises.
 
     Returns
     -------
@@ -139,42 +144,15 @@ def load_csv(path):
         line = lines[i]
         if not line.strip() or line.lstrip().startswith("#"):
             continue
-        cells = [c.strip() for c in line.split(",")]
-        if len(cells) != len(names):
-            raise ParseError(
-                f"expected {len(names)} fields, got {len(cells)}", path=path, line=i + 1, text=line
-            )
-        for c, cell in zip(names, cells, strict=True):
-            if c == "id":
-                if not cell:
-                    raise ParseError("empty id", path=path, line=i + 1, field=c, text=line)
-                cols[c].append(cell)
-                continue
-            if not cell and c in _CSV_OPTIONAL:
-                cols[c].append(np.nan)
-                continue
-            try:
-                v = float(cell)
-            except ValueError:
-                v = np.nan
-                cell = cell or "<empty>"
-            if not np.isfinite(v) or len(cell) > 40:
-                raise ParseError("expected a finite number", path=path, line=i + 1, field=c, text=line)
-            if (c == "ra_deg" and not 0.0 <= v < 360.0) or (c == "dec_deg" and abs(v) > 90.0):
-                raise ParseError(
-                    "angle out of range (ra_deg in [0, 360), dec_deg in [-90, 90])",
-                    path=path,
-                    line=i + 1,
-                    field=c,
-                    text=line,
-                )
+        try:
+            values = _csv_record(path, names, i + 1, line)
+        except _RecordDefect as defect:
+            if strict or rejected is None:
+                raise defect.error from None
+            rejected[defect.reason] = rejected.get(defect.reason, 0) + 1
+            continue
+        for c, v in zip(names, values, strict=True):
             cols[c].append(v)
-        if "pm_ra_cosdec_mas_yr" in cols and np.isnan(cols["pm_ra_cosdec_mas_yr"][-1]) != np.isnan(
-            cols["pm_dec_mas_yr"][-1]
-        ):
-            raise ParseError(
-                "one proper-motion component without the other", path=path, line=i + 1, text=line
-            )
         line_of.append(i + 1)
     ids = _csv_ids(path, cols["id"], line_of)
     n = len(ids)
@@ -202,6 +180,51 @@ def load_csv(path):
         pm_reason="" if np.all(np.isfinite(pm_ra)) else "no proper motion given in the CSV file",
         rv_km_s=rv,
     )
+
+
+CATALOG_REJECTION_REASONS = ("bad_field_count", "empty_id", "non_finite", "out_of_range", "pm_incomplete")
+"""Why :func:`load_csv` with ``strict=False`` rejects a record (the reasons of its accounting)."""
+
+
+class _RecordDefect(Exception):
+    def __init__(self, reason, error):
+        super().__init__(str(error))
+        self.reason, self.error = reason, error
+
+
+def _csv_record(path, names, line_no, line):
+    """One star's values in the order of ``names`` (id a string, the rest floats, NaN for an empty
+    optional cell); a defect raises :class:`_RecordDefect` with its reason and the ParseError."""
+
+    def defect(reason, problem, field=None):
+        return _RecordDefect(reason, ParseError(problem, path=path, line=line_no, field=field, text=line))
+
+    cells = [c.strip() for c in line.split(",")]
+    if len(cells) != len(names):
+        raise defect("bad_field_count", f"expected {len(names)} fields, got {len(cells)}")
+    out = []
+    for c, cell in zip(names, cells, strict=True):
+        if c == "id":
+            if not cell:
+                raise defect("empty_id", "empty id", c)
+            out.append(cell)
+            continue
+        if not cell and c in _CSV_OPTIONAL:
+            out.append(np.nan)
+            continue
+        try:
+            v = float(cell)
+        except ValueError:
+            v = np.nan
+        if not np.isfinite(v) or len(cell) > 40:
+            raise defect("non_finite", "expected a finite number", c)
+        if (c == "ra_deg" and not 0.0 <= v < 360.0) or (c == "dec_deg" and abs(v) > 90.0):
+            raise defect("out_of_range", "angle out of range (ra_deg in [0, 360), dec_deg in [-90, 90])", c)
+        out.append(v)
+    pm = {c: v for c, v in zip(names, out, strict=True) if c.startswith("pm_")}
+    if pm and np.isnan(pm["pm_ra_cosdec_mas_yr"]) != np.isnan(pm["pm_dec_mas_yr"]):
+        raise defect("pm_incomplete", "one proper-motion component without the other")
+    return out
 
 
 def _csv_ids(path, ids, line_of):

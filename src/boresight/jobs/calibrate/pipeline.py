@@ -221,8 +221,9 @@ def calibrate(
         raise InputError("calibrate: give either inputs or its parts (trackers=..., ...), not both")
     if truth_path is not None and report_dir is None:
         raise InputError("calibrate: truth_path goes into the report; give report_dir too")
-    cfg = _config(config)
-    return _finish(_chain(lambda: run_data(inputs), cfg, progress), report_dir, truth_path, progress)
+    st = _chain(lambda: run_data(inputs), _config(config), progress)
+    st = dataclasses.replace(st, earth_orientation=_earth_orientation(None, st.run))  # orbit given in GCRS
+    return _finish(st, report_dir, truth_path, progress)
 
 
 def _finish(st, report_dir, truth_path, progress):
