@@ -269,7 +269,8 @@ def test_reference_acceptance_in_the_richer_world(richer):
 @pytest.mark.slow
 @pytest.mark.xfail(
     reason="known gap: the drift's roll information needs the rate better than the default 15-s cluster"
-    " smoother gives it (σ/CRLB 1.38 on the roll; 1.13 with a 50-s smoother, the next test; docs/accuracy.md)",
+    " smoother gives it (σ/CRLB 1.38 on the roll; 1.13 with a 50-s smoother, the next test;"
+    " docs/accuracy.md)",
     strict=True,
 )
 def test_roll_with_drift_reaches_its_bound_in_the_richer_world(richer):
