@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.readers import read_instrument
 from ..jobs.reconstruct import read_times_file, reconstruct_run
+from ._options import add_smoother_window
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -58,14 +59,7 @@ def add_arguments(p):
         help="IERS Earth orientation (finals2000A or EOP 14/20 C04) recorded in the report for "
         "Earth-fixed use (q_VI itself is inertial)",
     )
-
-    p.add_argument(
-        "--smoother-window",
-        type=int,
-        metavar="N",
-        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
-        "result.json; docs/accuracy.md)",
-    )
+    add_smoother_window(p)
 
 
 def run(args):

@@ -4,6 +4,7 @@ The job is :func:`boresight.jobs.refine.refine_run`.
 """
 
 from ..jobs.refine import AXES, refine_run
+from ._options import add_smoother_window
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -29,14 +30,7 @@ def add_arguments(p):
         help="IERS Earth orientation (finals2000A or EOP 14/20 C04) for the ground points "
         "(default: UT1-UTC and polar motion zero, stated in the report)",
     )
-
-    p.add_argument(
-        "--smoother-window",
-        type=int,
-        metavar="N",
-        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
-        "result.json; docs/accuracy.md)",
-    )
+    add_smoother_window(p)
 
 
 def run(args):

@@ -1,0 +1,12 @@
+"""Options shared by several commands."""
+
+
+def add_smoother_window(p):
+    """``--smoother-window N`` of the commands that rebuild the cluster attitude of a pass."""
+    p.add_argument(
+        "--smoother-window",
+        type=int,
+        metavar="N",
+        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
+        "result.json; docs/accuracy.md)",
+    )
