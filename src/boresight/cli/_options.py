@@ -10,3 +10,13 @@ def add_smoother_window(p):
         help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
         "result.json; docs/accuracy.md)",
     )
+
+
+def add_telemetry_map(p):
+    """``--telemetry-map FILE`` of the commands that read a run's telemetry."""
+    p.add_argument(
+        "--telemetry-map",
+        metavar="FILE",
+        help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
+        "when present; docs/flight-data.md)",
+    )

@@ -11,6 +11,7 @@ from ..constants import ARCSEC
 from ..jobs.calibrate import calibrate_run
 from ..jobs.calibrate.report import gaps_line
 from ..jobs.calibrate.stages import Q_TA_BOUND_NOTE, V_AXES
+from ._options import add_telemetry_map
 from ._progress import progress_printer
 
 __all__ = ["HELP", "add_arguments", "format_summary", "independent_crlb_arcsec", "run"]
@@ -35,12 +36,7 @@ def add_arguments(p):
         action="store_true",
         help="refuse a telemetry file with any bad record (default: reject the record, counted)",
     )
-    p.add_argument(
-        "--telemetry-map",
-        metavar="FILE",
-        help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
-        "when present; docs/flight-data.md)",
-    )
+    add_telemetry_map(p)
     p.add_argument(
         "--eop",
         metavar="FILE",

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.readers import read_instrument
 from ..jobs.reconstruct import read_times_file, reconstruct_run
-from ._options import add_smoother_window
+from ._options import add_smoother_window, add_telemetry_map
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -47,12 +47,7 @@ def add_arguments(p):
     p.add_argument(
         "--truth", metavar="FILE", help="truth.json of a simulated run: report the error against it"
     )
-    p.add_argument(
-        "--telemetry-map",
-        metavar="FILE",
-        help="telemetry mapping TOML for flight data in other layouts (default RUN_DIR/telemetry.toml "
-        "when present; docs/flight-data.md)",
-    )
+    add_telemetry_map(p)
     p.add_argument(
         "--eop",
         metavar="FILE",
