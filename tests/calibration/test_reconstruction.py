@@ -23,23 +23,16 @@ from boresight.io.readers import read_instrument, read_star_trackers
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import parse_scenario
 from boresight.simulation.motion import ResidualTerms, ScanMotion
+from tests import _scenarios
 
-SCENARIO = """
-[scenario]
-name = "reconstruct"
-seed = 7
-[scan]
-duration_s = 120.0
-reference_time_s = 60.0
-[cover]
-open_s = [[0.0, 50.0], [70.0, 120.0]]
-[truth]
-attitude_rate_hz = 2.0
-[[faults.gap]]
+SCENARIO = (
+    _scenarios.SMALL.replace('name = "small"', 'name = "reconstruct"')
+    + """[[faults.gap]]
 stream = "star_trackers"
 start_s = 60.0
 stop_s = 64.0
 """
+)
 SEEDS = range(8)
 
 

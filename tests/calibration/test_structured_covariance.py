@@ -21,6 +21,7 @@ from boresight.calibration.drift import drift_rows
 from boresight.calibration.structured_covariance import StructuredCovariance
 from boresight.calibration.time_tags import time_tag_sensitivity
 from boresight.errors import InputError
+from tests import _scenarios
 
 EPS = np.finfo(float).eps
 SIDES = ["samples", "rows", None]
@@ -91,19 +92,7 @@ def test_diagonal_only_and_input_checks():
 
 
 # ------------------------------------------------------------------------------ real pipeline output
-SHORT = """
-[scenario]
-name = "short-structured"
-seed = 5
-[scan]
-duration_s = 200.0
-reference_time_s = 100.0
-[cover]
-open_s = [[0.0, 200.0]]
-[catalog]
-faint_extension = true
-faint_mag_limit = 11.0
-"""
+SHORT = _scenarios.SHORT.replace('name = "short-test"', 'name = "short-structured"')
 
 
 @pytest.fixture(scope="module")
