@@ -28,9 +28,10 @@ def test_the_vote_keeps_the_true_pairs_among_many_wrong_ones():
     assert sel.size >= 395  # a wrong pair may sit nearer the mode than its transit's true one: rare
 
 
-def test_the_vote_is_not_quadratic_in_a_dense_cluster():
-    """20 000 true pairs all within the radius of each other: a neighbour count per point would visit
-    4e8 pairs; the grid start and the median shift visit each point a few times."""
+def test_the_vote_keeps_every_pair_of_a_dense_cluster():
+    """20 000 true pairs all within the radius of each other (where a neighbour count per point, the
+    old vote, visited 4e8 pairs; its time is measured by benchmarks/bench_scaling.py, not here): every
+    true pair is kept, no wrong one."""
     rng = np.random.default_rng(7)
     e, pairs, is_true = _pairs(rng, 20_000, 2_000, offset=np.zeros(2), sigma=1e-5, spread=1e-2)
     sel = _vote(e, pairs, rho=1e-3)
