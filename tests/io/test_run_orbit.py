@@ -223,7 +223,9 @@ def test_calibrate_eop_puts_an_sp3_orbit_in_gcrs_and_says_so(acac, tmp_path):
     with_eop = read_run(d, eop=eop).orbit.position_velocity_I(t)[0]
     without = read_run(d).orbit.position_velocity_I(t)[0]
     assert np.linalg.norm(with_eop - r_true, axis=-1).max() < 0.01  # mm rounding of the SP3 file
-    assert np.linalg.norm(without - r_true, axis=-1).max() > 100.0  # 0.35 s of rotation: ~160 m
+    miss = np.linalg.norm(without - r_true, axis=-1).max()
+    print(f"zero EOP misplaces the SP3 orbit by {miss:.1f} m")
+    assert miss > 100.0  # 0.35 s of rotation at 465 m/s: ~160 m
 
     out = run_stages(d)  # the orbit enters only through the orbital aberration
     assert _angle(out.estimates["direct"].q, q_VA) < 1e-9
