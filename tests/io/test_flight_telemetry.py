@@ -111,6 +111,38 @@ def test_one_file_iso_any_scale_and_convention_reads_as_native(tmp_path, native,
     assert rep.get(f"time_from_{scale.lower()}", 0) == (0 if scale == "UTC" else n0)
 
 
+def test_quoted_fields_read_as_their_content_and_a_quoted_comma_does_not_split(tmp_path, native):
+    """A ground-system export that quotes every field (RFC 4180, a free-text column with commas and
+    doubled quotes in it) reads exactly as the same file unquoted; a quote left open is one line."""
+    path, t, trk, q, flags = native
+    inst = read_instrument(INST)
+    ref = read_star_trackers(path, instrument=inst)
+    labels = _labels(t, "TAI")
+    lines = ['"note","time","head","status",' + ",".join(f'"c{k}"' for k in range(4))]
+    for i in range(t.size):
+        note = '"ok, nominal"' if i % 3 else '"said ""hold"", then go"'
+        cells = [note, f'"{labels[i]}"', f'"{trk[i]}"', f'"{flags[i]}"', *(f' "{float(x)!r}" ' for x in q[i])]
+        lines.append(",".join(cells))
+    (tmp_path / "st.csv").write_text("# exported by a ground system\n" + "\n".join(lines) + "\n")
+    m = _map(
+        tmp_path,
+        'time = "iso"\ntime_scale = "TAI"\n[star_trackers]\nfile = "st.csv"\n'
+        '[star_trackers.columns]\nt_s = "time"\ntracker = "head"\nquaternion = ["c0", "c1", "c2", "c3"]\n'
+        'flags = "status"\n',
+    )
+    _same_heads(ref, read_star_trackers_mapped(m.star_trackers, inst), time_tol=2 * NS)
+    lines[5] = lines[5].replace('"ok, nominal"', '"ok, nominal')  # the quote left open
+    (tmp_path / "st.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ParseError, match="quoted field left open") as exc:
+        read_star_trackers_mapped(m.star_trackers, inst)
+    assert exc.value.line == 6
+    lines[5] = lines[5].replace('"ok, nominal', '"ok, nominal"').replace(f'"{labels[4]}"', '"2026-03-20,1"')
+    (tmp_path / "st.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ParseError, match="expected an ISO-8601 date-time, got '2026-03-20,1'") as exc:
+        read_star_trackers_mapped(m.star_trackers, inst)
+    assert exc.value.field == "time"
+
+
 def test_per_head_files_in_seconds_after_a_gps_epoch(tmp_path, native):
     path, t, trk, q, flags = native
     inst = read_instrument(INST)

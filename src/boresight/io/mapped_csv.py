@@ -17,9 +17,10 @@ Rules of a mapped file
   name once. The columns the reader needs are located by name in any order; the others are ignored.
   A needed column missing is one ParseError listing the columns found.
 * Records: one a line, the column line's number of comma-separated fields, spaces around a field
-  allowed, no quoting. Needed fields are decimal numbers, non-negative integers of at most 9 digits
-  or ISO-8601 date-times (below); a field of another form is a file-level ParseError naming the line
-  and column (as for the run-directory formats).
+  allowed. A field may be double-quoted (RFC 4180, ``""`` for a quote inside; a comma inside a quoted
+  field does not split it), but not span lines. Needed fields are decimal numbers, non-negative
+  integers of at most 9 digits or ISO-8601 date-times (below); a field of another form is a
+  file-level ParseError naming the line and column (as for the run-directory formats).
 * Streaming: blocks of 1 MB, no line of text kept (the few lines an error quotes are read back,
   :class:`~boresight._lexing.FileLines`): memory bounded by the output arrays
   (docs/reliability.md §29).
@@ -61,6 +62,7 @@ __all__ = [
 _BLOCK_BYTES = 1 << 20
 _ISO = r"\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}:\d{2}(?:\.\d{1,9})?"
 _PRELUDE_MAX = 10_000
+_QUOTED = re.compile(r'"((?:[^"\n]|"")*)"')
 
 
 class TimeReference:
@@ -229,6 +231,18 @@ def _check_text(path, raw, first):
     return text
 
 
+def _unquote(text, comma=" "):
+    """``text`` with each double-quoted field (RFC 4180: ``""`` inside is one quote) replaced by its
+    content, the commas in it by ``comma``.
+
+    The fields the reader needs (numbers, integers, date-times) hold neither commas nor quotes, so a
+    quoted one reads as its content; a comma inside a quoted field the reader ignores (a free-text
+    status) must not split the record. A quote left open at a line end stays as it is: a field does
+    not span lines, and the record grammar refuses the record.
+    """
+    return _QUOTED.sub(lambda m: m[1].replace(",", comma).replace('""', '"'), text)
+
+
 def _prelude(path, fh):
     """Comment lines, the ``# records:`` line and the column line; returns (head lines, records, names)."""
     head, records = [], None
@@ -258,7 +272,7 @@ def _prelude(path, fh):
             if len(head) > _PRELUDE_MAX:
                 raise _fail(path, f"more than {_PRELUDE_MAX} lines before the column line", n)
             continue
-        names = [c.strip().strip('"').strip() for c in text.split(",")]
+        names = [c.strip().strip('"').strip() for c in _unquote(text).split(",")]
         for c in names:
             if not c:
                 raise _fail(path, "empty column name in the column line", n, text=text)
@@ -369,13 +383,16 @@ def read_mapped_table(path, wanted, *, time_ref=None, nonfinite=False, max_bytes
                     raise _fail(path, f"line longer than {MAX_LINE} characters", first)
                 if not cut:
                     continue
-                text = _check_text(path, data[:cut], first)
+                text = original = _check_text(path, data[:cut], first)
                 del data
+                if '"' in text:
+                    text = _unquote(text)
                 body = text.split("\n")
                 body.pop()
                 if not all(map(rx.fullmatch, body)):
                     j = next(j for j, ln in enumerate(body) if rx.fullmatch(ln) is None)
-                    _diagnose(path, first + j, body[j], names, kinds, pattern)
+                    _diagnose(path, first + j, original.split("\n")[j], names, kinds, pattern)
+                del original
                 cells = np.array(",".join(body).split(","), dtype=str).reshape(len(body), len(names))
                 del body, text
                 m = cells.shape[0]
@@ -416,10 +433,12 @@ def _diagnose(path, line_no, text, names, kinds, pattern):
         raise _fail(path, "blank line among the records", line_no)
     if text.lstrip().startswith("#"):
         raise _fail(path, "comment line among the records", line_no, text=text)
-    cells = text.split(",")
+    # NUL cannot be in the text (refused before): it keeps a quoted comma until the cell is quoted back
+    cells = [c.replace("\0", ",") for c in _unquote(text, "\0").split(",")]
     if len(cells) != len(names):
+        spans = " (a quoted field left open: fields do not span lines)" if text.count('"') % 2 else ""
         raise _fail(
-            path, f"expected {len(names)} comma-separated fields, got {len(cells)}", line_no, text=text
+            path, f"expected {len(names)} comma-separated fields, got {len(cells)}{spans}", line_no, text=text
         )
     want = {
         "f": "a decimal number",
