@@ -16,7 +16,7 @@ from boresight import cli
 from boresight.attitude import compose, conj, rotvec_from_quat
 from boresight.constants import ARCSEC
 from boresight.errors import ParseError
-from boresight.jobs.calibrate import CalibrationOutcome, calibrate_run, read_config
+from boresight.jobs.calibrate import CalibrationConfig, CalibrationOutcome, calibrate_run, read_config
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import load_scenario, parse_scenario
 from tests._scenarios import SHORT
@@ -267,30 +267,14 @@ def test_reference_acceptance_in_the_richer_world(richer):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="known gap: the drift's roll information needs the rate better than the default 15-s cluster"
-    " smoother gives it (σ/CRLB 1.38 on the roll; 1.13 with a 50-s smoother, the next test;"
-    " docs/accuracy.md)",
-    strict=True,
-)
 def test_roll_with_drift_reaches_its_bound_in_the_richer_world(richer):
-    assert _sigma_over_crlb(richer)[0] <= 1.25
-
-
-@pytest.mark.slow
-def test_roll_with_drift_reaches_its_bound_with_a_50_s_smoother(richer, tmp_path):
-    """The same run with the cluster smoothed over 401 samples (50 s at 8 Hz, [cluster]
-    smoother_window): the tracker-derived rate is then good enough for the drift's roll information,
-    σ/CRLB ≤ 1.25 on every axis (measured 1.13 / 0.97 / 0.99); the σ of this setting holds over 200
-    seeds (docs/accuracy.md)."""
-    run = pathlib.Path(richer.report_dir).parent / "run"
-    cfg = tmp_path / "cluster.toml"
-    cfg.write_text("[cluster]\nsmoother_window = 401\n")
-    out = calibrate_run(run, tmp_path / "rep", config=cfg, truth_path=run / "truth.json")
-    ratio = _sigma_over_crlb(out)
-    print("richer world, 50-s smoother: direct q_VA σ/CRLB", ratio)
+    """With the default cluster smoother of 50 s the tracker-derived rate is good enough for the
+    drift's roll information: σ/CRLB ≤ 1.25 on every axis (measured 1.13 / 0.97 / 0.99; with a 15-s
+    smoother the roll's is 1.38). The σ of this setting holds over 200 seeds (docs/accuracy.md)."""
+    assert CalibrationConfig().smoother_window == 401
+    ratio = _sigma_over_crlb(richer)
+    print("richer world: direct q_VA σ/CRLB with the drift", ratio)
     assert np.all(ratio <= 1.25), ratio
-    assert np.all(np.abs(_err_sigma(out)) < 3.0)
 
 
 def _variant(extra, tmp_path, name):

@@ -126,8 +126,10 @@ def test_default_times_cover_each_stretch(run_and_cal, tmp_path):
     t = res.reconstruction.t_s
     assert t[0] == 0.0
     assert not np.any((t > 59.875) & (t < 64.0))  # the tracker gap is skipped, not bridged
+    # the pass takes its own 15-s window, not the calibration's 50 s
     assert res.settings["smoother_window"] == 121
-    assert res.settings["source"].endswith("result.json")
+    assert res.settings["calibration_smoother_window"] == 401
+    assert res.settings["source"].endswith("result.json; smoother_window 121 the pass default")
     assert res.heads_excluded == ((2, "no_calibrated_mount"), (3, "no_calibrated_mount"))
 
 

@@ -7,8 +7,8 @@ def add_smoother_window(p):
         "--smoother-window",
         type=int,
         metavar="N",
-        help="cluster smoother window [samples, odd] for this pass (default: the calibration's, from its "
-        "result.json; docs/accuracy.md)",
+        help="cluster smoother window [samples, odd] for this pass (default 121, 15 s at 8 Hz, whatever the "
+        "calibration's; docs/accuracy.md)",
     )
 
 

@@ -9,7 +9,8 @@ without paths. :func:`reconstruct_run` is the run-directory entry, on the same c
 :func:`reconstruct_run` reads a run directory's ``instrument.toml`` and ``star_trackers.csv``
 (``docs/formats.md``; the telescope, orbit and catalog files are not needed) and a calibration report
 directory (``alignment.apm``: q_VA and each head's q_TA with covariances; ``result.json``, when
-present, for the cluster settings the calibration used), runs
+present, for the cluster settings the calibration used; the smoother window is the pass's own,
+:func:`pass_cluster_settings`), runs
 :func:`boresight.calibration.reconstruction.reconstruct_attitude` at the requested times and writes
 
 * ``OUT`` — a CCSDS AEM 2.0 (KVN), one segment ``GCRF`` → ``INSTRUMENT_1`` (the CCD frame V, its SANA
@@ -53,14 +54,18 @@ from ..errors import InputError, ParseError
 from ._frozen import freeze_fields
 
 __all__ = [
+    "PASS_SMOOTHER_WINDOW",
     "ReconstructionOutcome",
     "default_report_dir",
+    "pass_cluster_settings",
     "read_calibration",
     "read_times_file",
     "reconstruct",
     "reconstruct_run",
 ]
 
+PASS_SMOOTHER_WINDOW = 121
+"""Default cluster smoother window of a pass [samples]: 15 s at 8 Hz (:func:`pass_cluster_settings`)."""
 CSV_FORMAT = "boresight-attitude-csv"
 CSV_COLUMNS = (
     "t_s", "q0", "q1", "q2", "q3", "omega_v1_rad_s", "omega_v2_rad_s", "omega_v3_rad_s",
@@ -149,16 +154,21 @@ def read_calibration(report_dir):
     return np.array(va.q), np.array(va.cov_rad2), q_TA, settings
 
 
-def with_smoother_window(settings, window):
-    """The calibration's cluster settings with the smoother window replaced by ``window`` (None: kept).
+def pass_cluster_settings(settings, window=None):
+    """The calibration's cluster settings with this pass's own smoother window.
 
-    The window is the job's own choice: it sets the noise and the edge behaviour of the pass's cluster
-    attitude, not the frame A, so a pass shorter than the calibration's window (or a calibration
-    smoothed longer for the drift's rate, docs/accuracy.md) may take another. An odd integer in
-    5 .. 100001 above the smoother order.
+    The window is the job's choice, not the calibration's: it sets the noise and the edge behaviour
+    of the pass's cluster attitude, not the frame A. The calibration smooths over 50 s by default, so
+    that the column drift has the rate it needs (docs/accuracy.md); a pass is often a minute of data,
+    where every fit of a 50-s window is an edge fit that does not follow the motion, so it takes
+    ``window`` or by default :data:`PASS_SMOOTHER_WINDOW`. ``window`` is an odd integer in
+    5 .. 100001 above the smoother order. The calibration's window is kept as
+    ``calibration_smoother_window``.
     """
     if window is None:
-        return settings
+        window, why = PASS_SMOOTHER_WINDOW, "the pass default"
+    else:
+        why = "given to this job"
     ok = isinstance(window, (int, np.integer)) and not isinstance(window, bool)
     if not ok or window % 2 == 0 or not 5 <= window <= 100001 or window <= settings["smoother_order"]:
         raise InputError(
@@ -168,7 +178,8 @@ def with_smoother_window(settings, window):
     return {
         **settings,
         "smoother_window": int(window),
-        "source": f"{settings['source']}; smoother_window {int(window)} given to this job",
+        "calibration_smoother_window": settings["smoother_window"],
+        "source": f"{settings['source']}; smoother_window {int(window)} {why}",
     }
 
 
@@ -354,6 +365,7 @@ def reconstruct(
     stop_s=None,
     step_s=None,
     extrapolate_s=0.0,
+    smoother_window=None,
 ):
     """Reconstruct q_VI(t), ω_VI_V(t) and their covariance from arrays; nothing is written.
 
@@ -372,8 +384,8 @@ def reconstruct(
     q_TA : Mapping[int, array_like of shape (4,)]
         and each calibrated head's q_TA by head index.
     config : CalibrationConfig, optional
-        The cluster settings (gap, rate, smoother) the calibration used; default the defaults.
-    times, start_s, stop_s, step_s, extrapolate_s
+        The cluster settings (gap, rate, smoother order) the calibration used; default the defaults.
+    times, start_s, stop_s, step_s, extrapolate_s, smoother_window
         As for :func:`reconstruct_run`.
 
     Returns
@@ -402,7 +414,7 @@ def reconstruct(
             f"expected q_VA of shape (4,) and cov_VA (3, 3), got {q_VA.shape} and {cov_VA.shape}"
         )
     q_TA = {int(k): np.array(v, dtype=np.float64) for k, v in dict(q_TA).items()}
-    settings = {**_cluster_settings(config), "source": "config"}
+    settings = pass_cluster_settings({**_cluster_settings(config), "source": "config"}, smoother_window)
     st = star_tracker_data(trackers, instrument, "<arrays> trackers")
     t_query = _query(times, start_s, stop_s, step_s)
     rec, excluded = _reconstruct_heads(
@@ -503,8 +515,8 @@ def reconstruct_run(
     telemetry_map : path-like, optional
         Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
     smoother_window : int, optional
-        The cluster smoother's window [samples] for this pass (default: the calibration's;
-        :func:`with_smoother_window`).
+        The cluster smoother's window [samples] for this pass (default :data:`PASS_SMOOTHER_WINDOW`,
+        whatever the calibration's; :func:`pass_cluster_settings`).
 
     Returns
     -------
@@ -530,7 +542,7 @@ def reconstruct_run(
         eop = read_eop_file(eop)
     run, inst, st = _read_run_trackers(run_dir, telemetry_map)
     q_VA, cov_VA, q_TA, settings = read_calibration(calibration_dir)
-    settings = with_smoother_window(settings, smoother_window)
+    settings = pass_cluster_settings(settings, smoother_window)
     rec, excluded = _reconstruct_heads(
         st.heads, inst, q_VA, cov_VA, q_TA, settings, _query(times, start_s, stop_s, step_s), extrapolate_s,
         _report_head_rotations(calibration_dir, q_VA),

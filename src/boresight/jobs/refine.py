@@ -495,8 +495,9 @@ def refine_run(
     figures : bool
         Write ``figures/`` and show them on the page (default True).
     smoother_window : int, optional
-        The cluster smoother's window [samples] for the pass (default: the calibration's;
-        :func:`boresight.jobs.reconstruct.with_smoother_window`).
+        The cluster smoother's window [samples] for the pass (default
+        :data:`~boresight.jobs.reconstruct.PASS_SMOOTHER_WINDOW`, whatever the calibration's;
+        :func:`boresight.jobs.reconstruct.pass_cluster_settings`).
 
     Returns
     -------
@@ -515,14 +516,14 @@ def refine_run(
     from ..frames.eop import EarthOrientation
     from ..io.report import ReportHeader
     from .earth_orientation import eop_record, read_eop_file
-    from .reconstruct import read_calibration, with_smoother_window
+    from .reconstruct import pass_cluster_settings, read_calibration
 
     if eop is not None and not isinstance(eop, EarthOrientation):
         eop = read_eop_file(eop)
     run, data, points, gt, reg = _read_polygon_pass(run_dir)
     inst = data.instrument
     q_VA_cold, cov_cold, q_TA, settings = read_calibration(calibration_dir)
-    settings = with_smoother_window(settings, smoother_window)
+    settings = pass_cluster_settings(settings, smoother_window)
     # the cold pass: the cluster attitude over the pass with the calibrated (cold) head mounts
     t_lo, t_hi = float(gt.t_s[0]) - float(margin_s), float(gt.t_s[-1]) + float(margin_s)
     model, cl_info = _pass_cluster(data.star_trackers, inst, q_TA, settings, t_lo, t_hi)

@@ -7,7 +7,8 @@ Unknown tables or keys, wrong types and out-of-range values are one
     [cluster]
     max_gap_s = 1.0              # largest tracker sample step interpolated across [s]
     max_rate_deg_s = 1.0         # a head sample implying a faster turn is an outlier [deg/s]
-    smoother_window = 121        # Savitzky-Golay window of the cluster attitude [samples, odd]
+    smoother_window = 401        # Savitzky-Golay window of the cluster attitude [samples, odd]:
+                                 # 50 s at 8 Hz, for the rate the column drift needs (docs/accuracy.md)
     smoother_order = 3           # its degree ([SB] Sec. 3)
     heads = []                   # head indices (0-based) the calibration may use; [] : all heads
 
@@ -58,7 +59,7 @@ class CalibrationConfig:
 
     cluster_max_gap_s: float = 1.0
     cluster_max_rate_deg_s: float = 1.0
-    smoother_window: int = 121
+    smoother_window: int = 401
     smoother_order: int = 3
     cluster_heads: tuple = ()
     star_id_alignment_sigma_arcsec: float = 300.0

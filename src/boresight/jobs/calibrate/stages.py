@@ -199,7 +199,10 @@ def _smoothable_samples(t, valid, cfg):
     keep = long_runs(t, valid, gap, window)
     n_short = int(np.sum(valid & ~keep))
     if not keep.any():
-        raise InputError(f"no stretch of ≥ {window} samples with ≥ 2 valid heads: the smoother cannot run")
+        raise InputError(
+            f"no stretch of ≥ {window} samples with ≥ 2 valid heads: the smoother cannot run (a shorter "
+            "run takes a shorter [cluster] smoother_window in --config; docs/accuracy.md)"
+        )
     return keep, n_short
 
 
