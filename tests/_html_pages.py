@@ -1,6 +1,7 @@
 """Helpers for the report-page tests: the links of a page, and its width in a real headless browser.
 
-:func:`local_targets` parses a page with :mod:`html.parser` and returns every ``src`` / ``href``.
+:func:`local_targets` parses a page with :mod:`html.parser` and returns every ``src`` / ``href``;
+:func:`page_tables` and :func:`page_figures` return the text of its tables and its images.
 :func:`browser_scroll_width` opens a copy of the page with a one-line probe script in headless
 Chromium at a 1280 x 900 window (``--dump-dom``) and reads ``document.documentElement.scrollWidth``;
 :func:`browser_screenshot` writes a PNG of the page. Both need a Chromium or Chrome executable
@@ -26,6 +27,8 @@ __all__ = [
     "find_browser",
     "local_targets",
     "needs_browser",
+    "page_figures",
+    "page_tables",
 ]
 
 WINDOW = (1280, 900)
@@ -54,6 +57,62 @@ def local_targets(text):
     p.feed(text)
     p.close()
     return p.targets
+
+
+class _Tables(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.tables = {}
+        self.figures = []
+        self._section = None
+        self._title = None
+        self._row = None
+        self._cell = None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "h2":
+            self._title = ""
+        elif tag == "tr":
+            self._row = []
+        elif tag in ("td", "th"):
+            self._cell = ""
+        elif tag == "img":
+            a = dict(attrs)
+            self.figures.append((a.get("alt"), a.get("src")))
+
+    def handle_endtag(self, tag):
+        if tag == "h2":
+            self._section, self._title = self._title, None
+        elif tag in ("td", "th"):
+            self._row.append(self._cell)
+            self._cell = None
+        elif tag == "tr":
+            self.tables.setdefault(self._section, []).append(tuple(self._row))
+            self._row = None
+
+    def handle_data(self, data):
+        if self._title is not None:
+            self._title += data
+        elif self._cell is not None:
+            self._cell += data
+
+
+def _parse_tables(text):
+    p = _Tables()
+    p.feed(text)
+    p.close()
+    return p
+
+
+def page_tables(text):
+    """The rows (tuples of cell text, the column names first) of each table of the HTML ``text``, by the
+    title of the section it is in (None for the top table)."""
+    return _parse_tables(text).tables
+
+
+def page_figures(text):
+    """``(alt, src)`` of every image of the HTML ``text``, in page order."""
+    return _parse_tables(text).figures
 
 
 def find_browser():

@@ -172,3 +172,82 @@ def test_bad_requests_exit_2_or_are_refused(tmp_path, capsys):
         cut_catalog()
     assert main(["catalog", "--run", str(tmp_path / "nope"), "-o", str(tmp_path)]) == 2
     assert "not a run directory" in capsys.readouterr().err
+
+
+HALF_CROSS_DEG = 0.6886952697472496  # paper-acac: half the CCD line's width over the focal length
+
+
+def test_strip_and_cone_reports_are_pinned(acac_run, tmp_path):
+    """The pointing, the region and the counts of a scenario strip, a run strip and a cone (golden)."""
+    res = cut_catalog_to_file(tmp_path / "scan", scenario="paper-acac")
+    rep = json.loads((tmp_path / "scan" / "catalog_report.json").read_text())
+    assert rep["pointing"] == {
+        "from": "scenario",
+        "scenario": "builtin:paper-acac",
+        "samples": 1001,
+        "step_s": 1.0,
+        "max_gap_s": 5.0,
+        "segments_s": [[0.0, 1000.0]],
+        "half_width_cross_deg": pytest.approx(HALF_CROSS_DEG, rel=1e-12),
+        "half_width_along_deg": 0.65,
+    }
+    cat = rep["catalog"]
+    assert (cat["n_selected"], cat["n_pm_unknown"], cat["mag_limit"], cat["margin_deg"]) == (
+        360,
+        267,
+        10.0,
+        0.5,
+    )
+    assert cat["region"] == {
+        "kind": "strip",
+        "samples": 1001,
+        "segments": 1,
+        "field": "rectangular",
+        "half_width_deg": [pytest.approx(HALF_CROSS_DEG, rel=1e-12), 0.65],
+    }
+    assert res.catalog_path == str(tmp_path / "scan" / "catalog.csv")
+    run = cut_catalog(run_dir=acac_run, margin_deg=0.3, field_along_deg=2.0)
+    assert run.pointing == {
+        "from": "run_dir",
+        "run_dir": str(acac_run),
+        "alignment": "nominal (instrument.toml)",
+        "open_cover_only": True,
+        "samples": 302,
+        "step_s": 1.0,
+        "max_gap_s": 5.0,
+        "segments_s": [[0.0, 100.0], [450.0, 550.0], [900.0, 999.0]],
+        "half_width_cross_deg": pytest.approx(HALF_CROSS_DEG, rel=1e-12),
+        "half_width_along_deg": 1.0,
+    }
+    assert (run.cut.n_selected, run.cut.catalog.n_pm_unknown, run.cut.mag_limit) == (217, 165, 10.0)
+    assert run.cut.margin_deg == pytest.approx(0.3, rel=1e-12)
+    cone = cut_catalog(cone=(83.8, -5.4, 2.0), margin_deg=0.1)
+    assert cone.pointing is None
+    d = cone.cut.as_dict()
+    assert d["region"] == {"kind": "cone", "ra_deg": 83.8, "dec_deg": -5.4, "radius_deg": 2.0}
+    assert (d["n_selected"], d["n_pm_unknown"], d["mag_limit"]) == (261, 190, None)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"cone": (0, 0, 0), "step_s": 0}, "step_s must be a positive number of seconds, got 0"),
+        ({"cone": (0, 0, 1), "step_s": 2, "max_gap_s": 1}, r"max_gap_s \(1\) must be at least step_s \(2\)"),
+        ({"cone": (0, 0, 0), "source": "x"}, "catalog source must be one of gaia, hipparcos, gaia-export"),
+        ({"cone": (0, 0, 0), "source": "hipparcos"}, r"cone radius must be in \(0, 180\] deg, got 0.0"),
+        ({"scenario": "paper-acac", "margin_deg": 50}, r"margin_deg must be in \[0, 45\) deg, got 50.0"),
+        (
+            {"scenario": "paper-acac", "field_along_deg": 0},
+            r"field_along_deg must be in \(0, 90\) deg, got 0.0",
+        ),
+        ({"run_dir": "RUN", "margin_deg": -1}, r"margin_deg must be in \[0, 45\) deg, got -1.0"),
+        ({"run_dir": "RUN", "field_along_deg": 95}, r"field_along_deg must be in \(0, 90\) deg, got 95.0"),
+    ],
+)
+def test_refusals_name_the_first_bad_argument(acac_run, kwargs, message):
+    """The region and steps are checked first, then the source, then the cone or the strip's field."""
+    kwargs = {"source": "hipparcos", **kwargs}
+    if kwargs.get("run_dir") == "RUN":
+        kwargs["run_dir"] = acac_run
+    with pytest.raises(InputError, match=f"^{message}"):
+        cut_catalog(**kwargs)

@@ -18,7 +18,7 @@ from boresight.jobs.calibrate import calibrate_run
 from boresight.jobs.reconstruct import CSV_COLUMNS, read_times_file, reconstruct_run
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import parse_scenario
-from tests._html_pages import check_links_resolve, check_page_width, needs_browser
+from tests._html_pages import check_links_resolve, check_page_width, needs_browser, page_figures, page_tables
 from tests.calibration.test_reconstruction import SCENARIO
 
 
@@ -213,3 +213,60 @@ def test_reconstruct_page_fits_the_window(run_and_cal, tmp_path):
     run, cal = run_and_cal
     res = reconstruct_run(run, cal, tmp_path / "w.aem", truth_path=run / "truth.json")
     check_page_width(pathlib.Path(res.report_dir) / "index.html", tmp_path)
+
+
+def test_report_page_and_paths_are_pinned(run_and_cal, tmp_path):
+    """The page's facts, error-budget table and figure, and the files written, as the code gave them."""
+    run, cal = run_and_cal
+    kw = {"start_s": 10.0, "stop_s": 50.0, "step_s": 0.5, "truth_path": run / "truth.json"}
+    res = reconstruct_run(run, cal, tmp_path / "scan.aem", **kw)
+    rep = pathlib.Path(res.report_dir)
+    assert [str(pathlib.Path(p).relative_to(tmp_path)) for p in res.paths] == [
+        "scan.aem",
+        "scan.csv",
+        "scan_report/figures/attitude_error_budget.png",
+        "scan_report/result.json",
+        "scan_report/index.html",
+    ]
+    assert json.loads((rep / "result.json").read_text())["figures"] == ["figures/attitude_error_budget.png"]
+    text = (rep / "index.html").read_text(encoding="utf-8")
+    facts = dict(page_tables(text)[None])
+    assert (facts["run directory"], facts["calibration"]) == (str(run), str(cal))
+    assert facts["attitude products"] == "scan.aem (CCSDS AEM), scan.csv (CSV with covariances)"
+    assert facts["samples"] == "81, t = 10.0 .. 50.0 s, 0 extrapolated"
+    assert facts["heads used"] == "0, 1"
+    assert facts["fusion χ²/dof"] == "0.997"
+    assert facts["Earth orientation"].startswith(
+        "not used by q_VI (GCRS); recorded for Earth-fixed use: no EOP file given: UT1 - UTC and polar"
+    )
+    assert page_tables(text)["Error budget [arcsec]"] == [
+        ("quantity", "median", "rms", "max"),
+        ("σ roll, in all", "26.907", "26.907", "26.907"),
+        ("σ roll, star trackers", "0.248", "0.248", "0.248"),
+        ("σ roll, alignment", "26.906", "26.906", "26.906"),
+        ("σ tilt, in all", "0.468", "0.468", "0.468"),
+        ("σ tilt, star trackers", "0.364", "0.364", "0.364"),
+        ("σ tilt, alignment", "0.493", "0.493", "0.493"),
+        ("|error| roll vs truth", "37.048", "37.059", "37.494"),
+        ("|error| tilt vs truth", "0.323", "0.406", "0.863"),
+    ]
+    assert page_figures(text) == [
+        (
+            "Attitude error budget over time: roll and tilt of the line of sight",
+            "figures/attitude_error_budget.png",
+        )
+    ]
+    bare = reconstruct_run(run, cal, tmp_path / "bare" / "scan.aem", figures=False)
+    assert [pathlib.Path(p).name for p in bare.paths] == ["scan.aem", "scan.csv", "result.json", "index.html"]
+    assert json.loads((pathlib.Path(bare.report_dir) / "result.json").read_text())["figures"] == []
+    text = (pathlib.Path(bare.report_dir) / "index.html").read_text(encoding="utf-8")
+    assert page_figures(text) == []
+    assert dict(page_tables(text)[None])["samples"] == "116, t = 0.0 .. 119.0 s, 0 extrapolated"
+    assert page_tables(text)["Error budget [arcsec]"][1:] == [
+        ("σ roll, in all", "26.907", "26.907", "26.913"),
+        ("σ roll, star trackers", "0.248", "0.273", "0.640"),
+        ("σ roll, alignment", "26.906", "26.906", "26.906"),
+        ("σ tilt, in all", "0.468", "0.498", "0.986"),
+        ("σ tilt, star trackers", "0.364", "0.402", "0.942"),
+        ("σ tilt, alignment", "0.493", "0.493", "0.493"),
+    ]

@@ -21,6 +21,7 @@ from boresight.cli import main
 from boresight.jobs.calibrate import calibrate_run
 from boresight.jobs.simulate import simulate_to_dir
 from boresight.simulation import load_scenario
+from tests._html_pages import page_tables
 
 SEED = 1027
 
@@ -681,6 +682,23 @@ def test_gaps_repairs_and_acquisition_are_reported(base, tmp_path, capsys):
     for title in ("Tracker gaps (steps &gt; 1 s)", "Repairs (records changed and kept", "Star acquisition"):
         assert title in html
     assert "renormalized: 1" in html
+    tables = page_tables(html)
+    assert tables["Tracker gaps (steps > 1 s)"][1:] == [
+        (
+            "fused cluster",
+            "149.875",
+            "778.875",
+            "629.000",
+            "1 (ST2), 2 (ST3), 3 (ST4)",
+            "heads with data: 0 (ST1)",
+        ),
+        ("head 0 (ST1)", "149.875", "750.000", "600.125", "0 (ST1)", "no records"),
+    ]
+    assert [r for r in tables["Repairs (records changed and kept, not rejected)"] if r[1] != "0"] == [
+        ("stream", "records repaired", "repair: records"),
+        ("star_trackers", "1", "renormalized: 1"),
+        ("star_trackers[3]", "1", "renormalized: 1"),
+    ]
 
 
 def test_the_gap_of_the_clean_run_is_where_only_one_head_is_valid(base):
