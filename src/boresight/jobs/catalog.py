@@ -298,6 +298,22 @@ def cut_catalog(
     -------
     CatalogJobResult
     """
+    _check_request(cone, scenario, run_dir, step_s, max_gap_s)
+    catalog, repair = _source_catalog(source, export)
+    src_path = None if export is None else str(export)
+    if cone is not None:
+        cut = _cone_cut(catalog, cone, mag_limit, margin_deg)
+        return CatalogJobResult(cut, source, src_path, None, repair)
+    if scenario is not None:
+        plan = _scenario_strip(scenario, step_s, mag_limit, margin_deg, field_along_deg)
+    else:
+        plan = _run_strip(run_dir, step_s, open_cover_only, mag_limit, margin_deg, field_along_deg)
+    cut, pointing = _cut_plan(catalog, plan, step_s=step_s, max_gap_s=max_gap_s)
+    return CatalogJobResult(cut, source, src_path, pointing, repair)
+
+
+def _check_request(cone, scenario, run_dir, step_s, max_gap_s):
+    """Nothing; raises InputError unless exactly one region is given and the pointing steps are sound."""
     given = [x is not None for x in (cone, scenario, run_dir)]
     if sum(given) != 1:
         raise InputError("give exactly one region: a cone (RA, Dec, radius), a scenario or a run directory")
@@ -306,58 +322,93 @@ def cut_catalog(
             raise InputError(f"{name} must be a positive number of seconds, got {v!r}")
     if max_gap_s < step_s:
         raise InputError(f"max_gap_s ({max_gap_s}) must be at least step_s ({step_s})")
-    catalog, repair = _source_catalog(source, export)
-    src_path = None if export is None else str(export)
-    if cone is not None:
-        ra, dec, radius = (float(x) for x in cone)
-        if not (0.0 < radius <= 180.0):
-            raise InputError(f"cone radius must be in (0, 180] deg, got {radius!r}")
-        if not (-90.0 <= dec <= 90.0):
-            raise InputError(f"cone Dec must be in [-90, 90] deg, got {dec!r}")
-        c = unit_from_radec(ra * DEG, dec * DEG)
-        m = 0.0 if margin_deg is None else float(margin_deg)
-        cut = cut_cone(catalog, c, radius * DEG, mag_limit=mag_limit, margin=m * DEG)
-        return CatalogJobResult(cut, source, src_path, None, repair)
-    if scenario is not None:
-        t, q_SI, sc = scan_plan_pointing(scenario, step_s=step_s)
-        from ..simulation.world import geometry_from_scenario
 
-        g = geometry_from_scenario(sc)
-        cross = 0.5 * g.line_width_m / g.focal_length_m
-        along_deg = sc.telescope.field_along_deg if field_along_deg is None else float(field_along_deg)
-        mag = sc.catalog.mag_limit if mag_limit is None else mag_limit
-        m = sc.catalog.strip_margin_deg if margin_deg is None else float(margin_deg)
-        origin = {"from": "scenario", "scenario": sc.source}
-    else:
-        t, q_SI, inst = run_pointing(run_dir, step_s=step_s, open_cover_only=open_cover_only)
-        tel = inst.telescope
-        cross = _line_half_width(tel.chip_columns, tel.pixel_pitch_m, tel.chip_gap_m, tel.focal_length_m)
-        along_deg = _DEFAULT_FIELD_ALONG_DEG if field_along_deg is None else float(field_along_deg)
-        mag = tel.magnitude_limit + _RUN_MAG_MARGIN if mag_limit is None else mag_limit
-        m = _DEFAULT_MARGIN_DEG if margin_deg is None else float(margin_deg)
-        origin = {
+
+def _cone_cut(catalog, cone, mag_limit, margin_deg):
+    """The cut (:class:`~boresight.sky.catalog_cut.CatalogCut`) of the cone ``(ra, dec, radius)`` [deg]."""
+    ra, dec, radius = (float(x) for x in cone)
+    if not (0.0 < radius <= 180.0):
+        raise InputError(f"cone radius must be in (0, 180] deg, got {radius!r}")
+    if not (-90.0 <= dec <= 90.0):
+        raise InputError(f"cone Dec must be in [-90, 90] deg, got {dec!r}")
+    c = unit_from_radec(ra * DEG, dec * DEG)
+    m = 0.0 if margin_deg is None else float(margin_deg)
+    return cut_cone(catalog, c, radius * DEG, mag_limit=mag_limit, margin=m * DEG)
+
+
+@dataclass(frozen=True)
+class _StripPlan:
+    """A strip request resolved to its pointing samples, its field and the limits of its cut."""
+
+    t: np.ndarray
+    q_SI: np.ndarray
+    cross: float
+    """Half-width of the field across the scan [rad]."""
+    along_deg: float
+    mag_limit: float | None
+    margin_deg: float
+    origin: dict
+    """Where the pointing came from (the head of the report's ``pointing``)."""
+
+
+def _scenario_strip(scenario, step_s, mag_limit, margin_deg, field_along_deg):
+    """The :class:`_StripPlan` of a scan plan, its defaults the scenario's own."""
+    from ..simulation.world import geometry_from_scenario
+
+    t, q_SI, sc = scan_plan_pointing(scenario, step_s=step_s)
+    g = geometry_from_scenario(sc)
+    return _StripPlan(
+        t=t,
+        q_SI=q_SI,
+        cross=0.5 * g.line_width_m / g.focal_length_m,
+        along_deg=sc.telescope.field_along_deg if field_along_deg is None else float(field_along_deg),
+        mag_limit=sc.catalog.mag_limit if mag_limit is None else mag_limit,
+        margin_deg=sc.catalog.strip_margin_deg if margin_deg is None else float(margin_deg),
+        origin={"from": "scenario", "scenario": sc.source},
+    )
+
+
+def _run_strip(run_dir, step_s, open_cover_only, mag_limit, margin_deg, field_along_deg):
+    """The :class:`_StripPlan` of a run's tracker data, its defaults those of a run (module docstring)."""
+    t, q_SI, inst = run_pointing(run_dir, step_s=step_s, open_cover_only=open_cover_only)
+    tel = inst.telescope
+    return _StripPlan(
+        t=t,
+        q_SI=q_SI,
+        cross=_line_half_width(tel.chip_columns, tel.pixel_pitch_m, tel.chip_gap_m, tel.focal_length_m),
+        along_deg=_DEFAULT_FIELD_ALONG_DEG if field_along_deg is None else float(field_along_deg),
+        mag_limit=tel.magnitude_limit + _RUN_MAG_MARGIN if mag_limit is None else mag_limit,
+        margin_deg=_DEFAULT_MARGIN_DEG if margin_deg is None else float(margin_deg),
+        origin={
             "from": "run_dir",
             "run_dir": str(run_dir),
             "alignment": "nominal (instrument.toml)",
             "open_cover_only": bool(open_cover_only),
-        }
+        },
+    )
+
+
+def _cut_plan(catalog, plan, *, step_s, max_gap_s):
+    """The cut of ``catalog`` along the plan's strip and its :attr:`CatalogJobResult.pointing`."""
+    m, along_deg = plan.margin_deg, plan.along_deg
     if not (np.isfinite(m) and 0.0 <= m < 45.0):
         raise InputError(f"margin_deg must be in [0, 45) deg, got {m!r}")
     if not (np.isfinite(along_deg) and 0.0 < along_deg < 90.0):
         raise InputError(f"field_along_deg must be in (0, 90) deg, got {along_deg!r}")
-    half = (cross, 0.5 * along_deg * DEG)
-    cut, spans = _strip_cut(catalog, t, q_SI, half, mag_limit=mag, margin=m * DEG, max_gap_s=max_gap_s)
-    origin.update(
-        {
-            "samples": int(t.size),
-            "step_s": float(step_s),
-            "max_gap_s": float(max_gap_s),
-            "segments_s": spans,
-            "half_width_cross_deg": cross / DEG,
-            "half_width_along_deg": 0.5 * along_deg,
-        }
+    half = (plan.cross, 0.5 * along_deg * DEG)
+    cut, spans = _strip_cut(
+        catalog, plan.t, plan.q_SI, half, mag_limit=plan.mag_limit, margin=m * DEG, max_gap_s=max_gap_s
     )
-    return CatalogJobResult(cut, source, src_path, origin, repair)
+    pointing = {
+        **plan.origin,
+        "samples": int(plan.t.size),
+        "step_s": float(step_s),
+        "max_gap_s": float(max_gap_s),
+        "segments_s": spans,
+        "half_width_cross_deg": plan.cross / DEG,
+        "half_width_along_deg": 0.5 * along_deg,
+    }
+    return cut, pointing
 
 
 def cut_catalog_to_file(output, **kwargs):
