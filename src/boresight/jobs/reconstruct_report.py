@@ -174,37 +174,62 @@ def report_body(
 def write_reconstruct_report(out, header, body, rec, budget, figures=True):
     """Write ``figures/``, ``result.json`` and ``index.html`` into ``out``; returns the paths."""
     from ..io.report import write_index_html, write_result_json
-    from ..plots import plot_attitude_error_budget, save_figure
 
     out.mkdir(parents=True, exist_ok=True)
-    figs = []
-    if figures and rec.t_s.size:
-        (out / "figures").mkdir(exist_ok=True)
-        fig = plot_attitude_error_budget(
-            rec.t_s,
-            budget["roll"],
-            budget["tilt"],
-            cluster_roll_arcsec=budget["cluster_roll"],
-            cluster_tilt_arcsec=budget["cluster_tilt"],
-            alignment_roll_arcsec=budget["alignment_roll"],
-            alignment_tilt_arcsec=budget["alignment_tilt"],
-            truth_roll_arcsec=budget.get("err_roll"),
-            truth_tilt_arcsec=budget.get("err_tilt"),
-            extrapolated=rec.extrapolated,
-        )
-        save_figure(fig, out / "figures" / "attitude_error_budget.png")
-        figs.append(
-            (
-                "Attitude error budget over time: roll and tilt of the line of sight",
-                "figures/attitude_error_budget.png",
-            )
-        )
+    figs = _budget_figure(out, rec, budget) if figures and rec.t_s.size else []
     body["figures"] = [p for _, p in figs]
     paths = [str(out / p) for _, p in figs]
     paths.append(str(write_result_json(out / "result.json", body, header=header)))
+    paths.append(
+        str(
+            write_index_html(
+                out / "index.html",
+                header=header,
+                title="boresight reconstruct report",
+                accounting=body["accounting"],
+                warnings=body["warnings"],
+                figures=figs,
+                facts=_page_facts(body),
+                files=[("this report's numbers (JSON)", "result.json")],
+                tables=[("Error budget [arcsec]", ("quantity", "median", "rms", "max"), _budget_rows(body))],
+            )
+        )
+    )
+    return paths
+
+
+def _budget_figure(out, rec, budget):
+    """``[(caption, path relative to out)]`` of the error-budget figure, written into ``out/figures``."""
+    from ..plots import plot_attitude_error_budget, save_figure
+
+    (out / "figures").mkdir(exist_ok=True)
+    fig = plot_attitude_error_budget(
+        rec.t_s,
+        budget["roll"],
+        budget["tilt"],
+        cluster_roll_arcsec=budget["cluster_roll"],
+        cluster_tilt_arcsec=budget["cluster_tilt"],
+        alignment_roll_arcsec=budget["alignment_roll"],
+        alignment_tilt_arcsec=budget["alignment_tilt"],
+        truth_roll_arcsec=budget.get("err_roll"),
+        truth_tilt_arcsec=budget.get("err_tilt"),
+        extrapolated=rec.extrapolated,
+    )
+    save_figure(fig, out / "figures" / "attitude_error_budget.png")
+    return [
+        (
+            "Attitude error budget over time: roll and tilt of the line of sight",
+            "figures/attitude_error_budget.png",
+        )
+    ]
+
+
+def _budget_rows(body):
+    """The page's error-budget rows ``(quantity, median, rms, max)`` of ``body``, with the truth's errors."""
     eb = body["error_budget"]
 
     def row(name, key):
+        # the alignment's σ is one number for the whole span: the same in every column
         st = eb[key] if isinstance(eb[key], dict) else {"median": eb[key], "rms": eb[key], "max": eb[key]}
         return (name, f"{st['median']:.3f}", f"{st['rms']:.3f}", f"{st['max']:.3f}")
 
@@ -225,7 +250,12 @@ def write_reconstruct_report(out, header, body, rec, budget, figures=True):
             st = tru[key]
             if st is not None:
                 rows.append((name, f"{st['median']:.3f}", f"{st['rms']:.3f}", f"{st['max']:.3f}"))
-    facts = [
+    return rows
+
+
+def _page_facts(body):
+    """The page's facts ``(label, value)`` of ``body``: run, calibration, products, samples, heads, EOP."""
+    return [
         ("run directory", body["run_dir"]),
         ("calibration", body["calibration_dir"]),
         (
@@ -244,19 +274,3 @@ def write_reconstruct_report(out, header, body, rec, budget, figures=True):
             "not used by q_VI (GCRS); recorded for Earth-fixed use: " + body["earth_orientation"]["note"],
         ),
     ]
-    paths.append(
-        str(
-            write_index_html(
-                out / "index.html",
-                header=header,
-                title="boresight reconstruct report",
-                accounting=body["accounting"],
-                warnings=body["warnings"],
-                figures=figs,
-                facts=facts,
-                files=[("this report's numbers (JSON)", "result.json")],
-                tables=[("Error budget [arcsec]", ("quantity", "median", "rms", "max"), rows)],
-            )
-        )
-    )
-    return paths
