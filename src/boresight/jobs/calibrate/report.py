@@ -139,6 +139,11 @@ GAPS_NOTE = (
 
 def _extra_tables(st):
     """The tables of index.html: the gaps of the fused attitude and per head, the repairs, the acquisition."""
+    return [_gaps_table(st), _repairs_table(st), _acquisition_table(st)]
+
+
+def _gaps_table(st):
+    """The page's table ``(title, columns, rows)`` of the tracker gaps: the fused attitude, then per head."""
     run, g = st.run, st.cluster.gaps
     names = {h.index: h.name for h in run.star_trackers.heads}
 
@@ -164,29 +169,32 @@ def _extra_tables(st):
         ]
     if not rows:
         rows = [("none", "–", "–", "–", "–", "–")]
-    tables = [
-        (
-            f"Tracker gaps (steps > {g.get('threshold_s', float('nan')):g} s)",
-            ("series", "start t_s", "end t_s", "duration [s]", "heads without usable data", "inside the gap"),
-            rows,
-        )
-    ]
+    return (
+        f"Tracker gaps (steps > {g.get('threshold_s', float('nan')):g} s)",
+        ("series", "start t_s", "end t_s", "duration [s]", "heads without usable data", "inside the gap"),
+        rows,
+    )
+
+
+def _repairs_table(st):
+    """The page's table ``(title, columns, rows)`` of the records repaired and kept, per stream."""
     rep = []
     for stream, entry in _accounting(st).items():
         if "repaired" not in entry:
             continue
         done = [(r, n) for r, n in entry["repaired"].items() if n]
         rep.append((stream, sum(n for _, n in done), "; ".join(f"{r}: {n}" for r, n in done) or "none"))
-    tables.append(
-        (
-            "Repairs (records changed and kept, not rejected)",
-            ("stream", "records repaired", "repair: records"),
-            rep or [("none", 0, "–")],
-        )
+    return (
+        "Repairs (records changed and kept, not rejected)",
+        ("stream", "records repaired", "repair: records"),
+        rep or [("none", 0, "–")],
     )
+
+
+def _acquisition_table(st):
+    """The page's table ``(title, columns, rows)`` of the star acquisition: the mode, and the wide search."""
     acq = acquisition_record(st.star_id)
     off = ", ".join("–" if x is None else f"{x:.2f}" for x in acq["offset_arcsec"])
-    a = acq["acquisition"]
     arow = [
         ("mode used", acq["mode"]),
         (
@@ -195,27 +203,30 @@ def _extra_tables(st):
         ),
         ("alignment offset found, V axes [arcsec]", off),
     ]
+    arow += _wide_acquisition_rows(acq["acquisition"])
+    return ("Star acquisition", ("item", "value"), arow)
+
+
+def _wide_acquisition_rows(a):
+    """The acquisition table's ``(item, value)`` rows of the wide acquisition record ``a`` (None: not run)."""
     if a is None:
-        arow.append(("wide acquisition", "not run: the a-priori pass sufficed"))
-    else:
-        aoff = ", ".join("–" if x is None else f"{x:.1f}" for x in a["offset_arcsec"])
-        arow += [
-            (
-                "wide acquisition",
-                f"ran ({a['trigger'].replace('_', ' ')}): "
-                + ("acquired" if a["acquired"] else "NOT acquired: " + a["reason"]),
-            ),
-            ("candidate pairs that voted", str(a["n_candidates"])),
-            ("best mode support / significant from", f"{a['support']} / {a['support_min']}"),
-            (
-                "false-lock probability",
-                f"{a['false_lock_probability']:.2g}" if a["false_lock_probability"] is not None else "–",
-            ),
-            ("acquired offset, V axes [arcsec]", aoff),
-            ("matched: a-priori pass / refined pass", f"{a['n_matched_prior']} / {a['n_matched_refined']}"),
-        ]
-    tables.append(("Star acquisition", ("item", "value"), arow))
-    return tables
+        return [("wide acquisition", "not run: the a-priori pass sufficed")]
+    aoff = ", ".join("–" if x is None else f"{x:.1f}" for x in a["offset_arcsec"])
+    return [
+        (
+            "wide acquisition",
+            f"ran ({a['trigger'].replace('_', ' ')}): "
+            + ("acquired" if a["acquired"] else "NOT acquired: " + a["reason"]),
+        ),
+        ("candidate pairs that voted", str(a["n_candidates"])),
+        ("best mode support / significant from", f"{a['support']} / {a['support_min']}"),
+        (
+            "false-lock probability",
+            f"{a['false_lock_probability']:.2g}" if a["false_lock_probability"] is not None else "–",
+        ),
+        ("acquired offset, V axes [arcsec]", aoff),
+        ("matched: a-priori pass / refined pass", f"{a['n_matched_prior']} / {a['n_matched_refined']}"),
+    ]
 
 
 def gaps_line(gaps):
