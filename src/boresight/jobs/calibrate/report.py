@@ -313,21 +313,22 @@ def result_body(st, truth):
 
 # --------------------------------------------------------------------------------------------- figures
 def _figures(st, fig_dir, truth):
-    from ...attitude.error_angles import tilt_and_twist, tilt_twist_sigma
-    from ...instruments import ccd_from_pixel, direction_V_from_pixel
-    from ...plots import (
-        ccd_trace_I,
-        plot_ccd_trace_sky,
-        plot_focal_plane_residuals,
-        plot_head_availability,
-        plot_window_errors,
-        save_figure,
-    )
-
+    """``[(caption, path relative to the report)]`` of the figures written into ``fig_dir``."""
     fig_dir.mkdir(parents=True, exist_ok=True)
     cover = st.run.instrument.cover.open_s
-    out = []
-    wins, model = st.windows, st.cluster.model
+    out = _window_errors_figure(st, fig_dir, truth, cover)
+    out.append(_focal_plane_figure(st, fig_dir))
+    out.append(_head_availability_figure(st, fig_dir, cover))
+    out.append(_ccd_trace_figure(st, fig_dir, cover))
+    return [(c, f"figures/{pathlib.Path(p).name}") for c, p in out]
+
+
+def _window_errors_figure(st, fig_dir, truth, cover):
+    """``[(caption, path)]`` of the moving-window errors figure, empty when no window is valid."""
+    from ...attitude.error_angles import tilt_and_twist, tilt_twist_sigma
+    from ...plots import plot_window_errors, save_figure
+
+    wins = st.windows
     ok = wins.valid
     q_pred = compose(st.estimates["direct"].q, wins.q_AI_c)  # the cluster prediction C_VA q_AI at t_c
     tt = tilt_and_twist(compose(np.where(ok[:, None], wins.q_VI, q_pred), conj(q_pred)))
@@ -339,21 +340,29 @@ def _figures(st, fig_dir, truth):
             "truth_twist_arcsec": truth["windows"]["twist_arcsec"],
         }
     sel = np.flatnonzero(ok)
-    if sel.size:
-        kw = {k: np.asarray(v)[sel] for k, v in kw.items()}
-        fig = plot_window_errors(
-            wins.t_c[sel],
-            tt.tilt[sel] / ARCSEC,
-            tt.twist[sel] / ARCSEC,
-            sigma_tilt_arcsec=np.sqrt(2.0) * sg.tilt[sel] / ARCSEC,
-            sigma_twist_arcsec=sg.twist[sel] / ARCSEC,
-            label="window estimate vs the star-tracker prediction",
-            cover_open_s=cover,
-            **kw,
-        )
-        out.append(
-            ("Moving-window errors over the scan (δφe, δφx)", save_figure(fig, fig_dir / "window_errors.png"))
-        )
+    if not sel.size:
+        return []
+    kw = {k: np.asarray(v)[sel] for k, v in kw.items()}
+    fig = plot_window_errors(
+        wins.t_c[sel],
+        tt.tilt[sel] / ARCSEC,
+        tt.twist[sel] / ARCSEC,
+        sigma_tilt_arcsec=np.sqrt(2.0) * sg.tilt[sel] / ARCSEC,
+        sigma_twist_arcsec=sg.twist[sel] / ARCSEC,
+        label="window estimate vs the star-tracker prediction",
+        cover_open_s=cover,
+        **kw,
+    )
+    return [
+        ("Moving-window errors over the scan (δφe, δφx)", save_figure(fig, fig_dir / "window_errors.png"))
+    ]
+
+
+def _focal_plane_figure(st, fig_dir):
+    """``(caption, path)`` of the transit residuals drawn on the focal plane."""
+    from ...instruments import ccd_from_pixel
+    from ...plots import plot_focal_plane_residuals, save_figure
+
     resid = _residuals(st)
     tel, g = st.run.telescope, st.geometry
     x = ccd_from_pixel(g, tel.chip, tel.column_px) * 1e3
@@ -366,9 +375,13 @@ def _figures(st, fig_dir, truth):
         outlier=np.array([s != "used" for s in resid["status"]]),
         chip_edges_mm=edges,
     )
-    out.append(
-        ("Transit residuals on the focal plane", save_figure(fig, fig_dir / "focal_plane_residuals.png"))
-    )
+    return "Transit residuals on the focal plane", save_figure(fig, fig_dir / "focal_plane_residuals.png")
+
+
+def _head_availability_figure(st, fig_dir, cover):
+    """``(caption, path)`` of the star-tracker heads' availability over time."""
+    from ...plots import plot_head_availability, save_figure
+
     heads = st.run.star_trackers.heads
     fig = plot_head_availability(
         [h.t_s for h in heads],
@@ -376,7 +389,15 @@ def _figures(st, fig_dir, truth):
         head_names=[h.name or f"T{h.index + 1}" for h in heads],
         cover_open_s=cover,
     )
-    out.append(("Star-tracker head availability", save_figure(fig, fig_dir / "head_availability.png")))
+    return "Star-tracker head availability", save_figure(fig, fig_dir / "head_availability.png")
+
+
+def _ccd_trace_figure(st, fig_dir, cover):
+    """``(caption, path)`` of the trace of the CCD line's ends on the sky, with the transits' stars."""
+    from ...instruments import direction_V_from_pixel
+    from ...plots import ccd_trace_I, plot_ccd_trace_sky, save_figure
+
+    model, g = st.cluster.model, st.geometry
     t = np.clip(np.arange(model.t[0], model.t[-1], 5.0), model.t[0], model.t[-1])
     try:
         q_VI = compose(st.estimates["direct"].q, model.q_AI(t))
@@ -397,10 +418,7 @@ def _figures(st, fig_dir, truth):
         stars_u_I=stars[have] if have.any() else None,
         star_used=st.star_id.matched[have] if have.any() else None,
     )
-    out.append(
-        ("Trace of the CCD line on the sky ([SB] Fig. 4)", save_figure(fig, fig_dir / "ccd_trace_sky.png"))
-    )
-    return [(c, f"figures/{pathlib.Path(p).name}") for c, p in out]
+    return "Trace of the CCD line on the sky ([SB] Fig. 4)", save_figure(fig, fig_dir / "ccd_trace_sky.png")
 
 
 # ----------------------------------------------------------------------------------------------- write
