@@ -63,7 +63,13 @@ def test_sp3_rejections_are_counted():
     t = read_sp3(SP3D, "G02")
     acc = t.metadata["accounting"]
     assert (acc.n_in, acc.n_used) == (3, 2)
-    assert dict(acc.rejected) == {"bad_position": 0, "bad_velocity": 0, "isolated": 1}  # 23:45 after a gap
+    assert dict(acc.rejected) == {  # 23:45 after a gap
+        "bad_position": 0,
+        "bad_velocity": 0,
+        "implausible_radius": 0,
+        "implausible_speed": 0,
+        "isolated": 1,
+    }
     with pytest.raises(ParseError, match=r"G01: 0 usable records of 3.*'bad_position': 1"):
         read_sp3(SP3D, "G01")
     f = read_sp3_file(SP3C, check_epoch_count=False)

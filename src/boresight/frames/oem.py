@@ -3,7 +3,9 @@
 :func:`read_oem` returns an :class:`~boresight.frames.ephemeris_table.EphemerisTable` and follows
 the rules shared with the orbit CSV reader (:mod:`boresight._lexing`: one
 :class:`~boresight.errors.ParseError` naming file, line, field and text; BOM and CRLF accepted; plain
-decimal numbers within bounds; strictly increasing time tags). :func:`write_oem` writes OEM 2.0.
+decimal numbers; strictly increasing time tags; a defect of one record an error with ``strict=True``,
+else that record rejected and counted: :mod:`boresight.frames._orbit_records`). :func:`write_oem`
+writes OEM 2.0.
 
 Header: ``CCSDS_OEM_VERS`` (first keyword), ``CREATION_DATE``, ``ORIGINATOR``, optional ``MESSAGE_ID``,
 ``CLASSIFICATION``. Each segment: ``META_START`` ... ``META_STOP`` with ``OBJECT_NAME``, ``CENTER_NAME``
@@ -30,17 +32,9 @@ import re
 import numpy as np
 
 from .._atomic import write_text_atomic
-from .._lexing import (
-    MAX_POS_M,
-    MAX_VEL_M_S,
-    TIME_SCALES,
-    check_increasing,
-    parse_number,
-    quiet,
-    read_lines,
-    store_once,
-)
+from .._lexing import MAX_VEL_M_S, TIME_SCALES, parse_number, quiet, read_lines, store_once
 from ..errors import InputError, ParseError
+from ._orbit_records import count_into, parse_value, screen_state_vectors
 from .ephemeris_table import EphemerisTable
 from .time import SECONDS_PER_DAY, Epoch
 
@@ -137,17 +131,36 @@ def _to_tt(fields, scale, *, path, lines, texts, field):
     return tuple(np.atleast_1d(x) for x in out)
 
 
-def read_oem(path, *, nodes=4, max_gap_s=None):
+def read_oem(path, *, nodes=4, max_gap_s=None, strict=True, rejected=None):
     """Read a CCSDS OEM in KVN form (rules in the module docstring) into an EphemerisTable.
 
     Positions and velocities are converted from km, km/s to m, m/s and, for EME2000, rotated to GCRS
     axes. ``metadata`` holds the header keys, each segment's metadata, ``covariance_blocks`` and
-    ``comments`` (counts) and the source ``lines`` of the records.
+    ``comments`` (counts), the source ``lines`` of the records kept and ``rejected`` (counts).
+
+    Parameters
+    ----------
+    path : str or path-like
+    nodes, max_gap_s
+        Passed to :class:`~boresight.frames.ephemeris_table.EphemerisTable`. A rejected record
+        leaves a step in the table like any missing one: ``max_gap_s`` splits the table there when
+        the step is longer, and a query in it is a DataRangeError.
+    strict : bool
+        A record-level defect (:data:`~boresight.frames._orbit_records.ORBIT_REJECTION_REASONS` but
+        ``bad_time``: a ``nan``/``inf`` value, a radius or speed out of range, a repeated or
+        out-of-order epoch; bounds in :mod:`boresight.frames._orbit_records`) is a ParseError naming
+        file, line and field (default). With False that record is rejected and counted, and the
+        table is the one of the file without that line (its epoch the first record kept). An epoch
+        that is not a valid date, or lies outside its segment's START_TIME .. STOP_TIME, stays a
+        file-level defect.
+    rejected : dict, optional
+        Filled with the rejected records by reason (every reason listed, added to what is there).
 
     Raises
     ------
     ParseError
-        Any malformation or inconsistency, naming file, line, field and text.
+        Any malformation or inconsistency of the file (fewer than 2 records kept, epochs mostly out
+        of order included), or with ``strict`` a record-level defect; naming file, line, field, text.
     """
     lines = read_lines(path)
     rd = _OemLines(path)
@@ -161,7 +174,17 @@ def read_oem(path, *, nodes=4, max_gap_s=None):
         }
         raise ParseError(f"file ends early: {where[rd.state]}", path=path, line=len(lines))
     rd.segments.append(rd.seg)
-    return _oem_table(rd.header, rd.segments, path, nodes, max_gap_s, rd.n_cov, rd.n_comment)
+    return _oem_table(
+        rd.header,
+        rd.segments,
+        path,
+        nodes,
+        max_gap_s,
+        rd.n_cov,
+        rd.n_comment,
+        strict=strict,
+        rejected=rejected,
+    )
 
 
 class _OemLines:
@@ -269,12 +292,14 @@ def _state_vector(path, seg, k, ln, s):
             text=ln,
         )
     ep = _oem_epoch_fields(toks[0], path=path, line=k, field="EPOCH", raw=ln)
-    bounds = (MAX_POS_M / 1e3,) * 3 + (MAX_VEL_M_S / 1e3,) * 6
+    # position and velocity out of range are record defects, screened with the table
     vals = [
-        parse_number(tok, path=path, line=k, field=name, text=ln, bound=b)
-        for tok, name, b in zip(toks[1:], _OEM_FIELDS[1:], bounds, strict=False)
+        parse_value(tok, path=path, line=k, field=name, text=ln)
+        for tok, name in zip(toks[1:7], _OEM_FIELDS[1:7], strict=True)
     ]
-    seg["rows"].append((ep, vals[:6]))
+    for tok, name in zip(toks[7:], _OEM_FIELDS[7:], strict=False):  # accelerations: read and ignored
+        parse_number(tok, path=path, line=k, field=name, text=ln, bound=MAX_VEL_M_S / 1e3)
+    seg["rows"].append((ep, vals))
     seg["lines"].append(k)
     seg["texts"].append(ln)
 
@@ -322,7 +347,7 @@ def _check_meta(seg, segments, path):
     seg["span_tt_s"] = (times["START_TIME"], times["STOP_TIME"])
 
 
-def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment):
+def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment, *, strict, rejected):
     import erfa
 
     meta0 = segments[0]["meta"]
@@ -354,10 +379,32 @@ def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment):
                 field="EPOCH",
                 text=texts[k],
             )
-    t_s = ((t1 - t1[0]) + (t2 - t2[0])) * SECONDS_PER_DAY
-    check_increasing(t_s, lines, path, what="EPOCH")
+    t_all = ((t1 - t1[0]) + (t2 - t2[0])) * SECONDS_PER_DAY
     data = np.array(vals) * 1e3
-    r, v = data[:, :3], data[:, 3:]
+    keep, counts = screen_state_vectors(
+        path,
+        t_all,
+        data[:, :3],
+        data[:, 3:],
+        lines,
+        strict=strict,
+        fields=_OEM_FIELDS[:7],
+        texts=texts,
+        check_time=False,
+    )
+    if np.count_nonzero(keep) < 2:
+        raise ParseError(
+            f"need at least 2 ephemeris records, got {int(np.count_nonzero(keep))} usable of {keep.size} "
+            f"(rejected {counts})",
+            path=path,
+            line=segments[-1]["start_line"],
+        )
+    count_into(rejected, counts)
+    # the table starts at the first record kept: the same table as the file without the rejected lines
+    j1, j2, t1, t2 = j1[keep], j2[keep], t1[keep], t2[keep]
+    t_s = ((t1 - t1[0]) + (t2 - t2[0])) * SECONDS_PER_DAY
+    r, v = data[keep, :3], data[keep, 3:]
+    lines = [ln for ln, k in zip(lines, keep, strict=True) if k]
     frame = meta0["REF_FRAME"].upper()
     if frame == "EME2000":
         rb = erfa.bp06(2451545.0, 0.0)[0]  # r_EME2000 = rb @ r_GCRS; rb is constant
@@ -370,6 +417,7 @@ def _oem_table(header, segments, path, nodes, max_gap_s, n_cov, n_comment):
         "comments": n_comment,
         "lines": tuple(lines),
         "ref_frame": frame,
+        "rejected": counts,
     }
     return EphemerisTable(epoch, t_s, r, v, nodes=nodes, max_gap_s=max_gap_s, source=str(path), metadata=meta)
 

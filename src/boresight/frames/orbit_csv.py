@@ -2,8 +2,10 @@
 
 The reader returns an :class:`~boresight.frames.ephemeris_table.EphemerisTable` and follows the
 rules shared with the OEM reader (:mod:`boresight._lexing`: one :class:`~boresight.errors.ParseError`
-naming file, line, field and text; BOM and CRLF accepted; plain decimal numbers within bounds;
-strictly increasing time tags).
+naming file, line, field and text; BOM and CRLF accepted; plain decimal numbers; strictly increasing
+time tags). A defect of one record (a ``nan``/``inf`` value, a time tag, radius or speed out of range, a
+repeated or out-of-order time tag: :mod:`boresight.frames._orbit_records`) is an error with
+``strict=True`` (the default) and otherwise rejects that record, counted (docs/reliability.md §26).
 
 A header block of ``# key: value`` lines, then the column line, then one record per line::
 
@@ -27,19 +29,9 @@ anywhere; blank lines are skipped. Columns are exactly the seven above (metres, 
 import numpy as np
 
 from .._atomic import write_text_atomic
-from .._lexing import (
-    MAX_POS_M,
-    MAX_T_S,
-    MAX_VEL_M_S,
-    TIME_SCALES,
-    check_columns,
-    check_increasing,
-    parse_number,
-    quiet,
-    read_lines,
-    store_once,
-)
+from .._lexing import TIME_SCALES, check_columns, quiet, read_lines, store_once
 from ..errors import InputError, ParseError
+from ._orbit_records import count_into, parse_value, screen_state_vectors
 from .ephemeris_table import EphemerisTable
 from .time import Epoch
 
@@ -51,25 +43,38 @@ CSV_FORMAT = "boresight-orbit-csv"
 CSV_VERSION = "1"
 
 
-def read_orbit_csv(path, *, nodes=4, max_gap_s=None):
+def read_orbit_csv(path, *, nodes=4, max_gap_s=None, strict=True, rejected=None):
     """Read a boresight orbit CSV (format in the module docstring) into an EphemerisTable.
 
     Parameters
     ----------
     path : str or path-like
     nodes, max_gap_s
-        Passed to :class:`~boresight.frames.ephemeris_table.EphemerisTable`.
+        Passed to :class:`~boresight.frames.ephemeris_table.EphemerisTable`. A rejected record
+        leaves a step in the table like any missing one: ``max_gap_s`` splits the table there when
+        the step is longer, and a query in it is a DataRangeError.
+    strict : bool
+        A record-level defect (:data:`~boresight.frames._orbit_records.ORBIT_REJECTION_REASONS`: a
+        ``nan``/``inf`` value, a time tag, radius or speed out of range, a repeated or out-of-order
+        time tag; bounds in :mod:`boresight.frames._orbit_records`) is a ParseError naming file,
+        line and field (default). With False that record is rejected and counted, and the table is
+        the one of the file without that line.
+    rejected : dict, optional
+        Filled with the rejected records by reason (every reason listed, added to what is there);
+        the counts are also ``metadata["rejected"]``.
 
     Raises
     ------
     ParseError
-        Any malformation, naming file, line, field and text.
+        Any malformation of the file (header, columns, field count, a value that is not a number, a
+        last line without its line end, fewer than 2 records kept, time tags mostly out of order),
+        or with ``strict`` a record-level defect; naming file, line, field and text.
     """
     lines = read_lines(path)
     header = {}
     header_line = {}
     known = {"format", "format_version", "time_scale", "epoch", "frame", "center", "object_name"}
-    rows, row_lines = [], []
+    rows, row_lines, row_texts = [], [], []
     columns_seen = False
     for k, ln in enumerate(lines, start=1):
         s = ln.strip()
@@ -107,26 +112,45 @@ def read_orbit_csv(path, *, nodes=4, max_gap_s=None):
                 line=k,
                 text=ln,
             )
-        bounds = (MAX_T_S, MAX_POS_M, MAX_POS_M, MAX_POS_M, MAX_VEL_M_S, MAX_VEL_M_S, MAX_VEL_M_S)
+        # values out of range are record defects, screened below (docs/reliability.md §26)
         rows.append(
             [
-                parse_number(tok, path=path, line=k, field=name, text=ln, bound=b)
-                for tok, name, b in zip(toks, CSV_COLUMNS, bounds, strict=True)
+                parse_value(tok, path=path, line=k, field=name, text=ln)
+                for tok, name in zip(toks, CSV_COLUMNS, strict=True)
             ]
         )
         row_lines.append(k)
+        row_texts.append(ln)
     if not columns_seen:
         _check_csv_header(header, header_line, path, len(lines))
         raise ParseError(f"no column line {','.join(CSV_COLUMNS)}", path=path, line=len(lines))
     if len(rows) < 2:
         raise ParseError(f"need at least 2 records, got {len(rows)}", path=path, line=len(lines))
     data = np.array(rows)
-    check_increasing(data[:, 0], row_lines, path)
+    keep, counts = screen_state_vectors(
+        path,
+        data[:, 0],
+        data[:, 1:4],
+        data[:, 4:7],
+        row_lines,
+        strict=strict,
+        fields=CSV_COLUMNS,
+        texts=row_texts,
+    )
+    data = data[keep]
+    if data.shape[0] < 2:
+        raise ParseError(
+            f"need at least 2 records, got {data.shape[0]} usable of {keep.size} (rejected {counts})",
+            path=path,
+            line=len(lines),
+        )
+    count_into(rejected, counts)
     epoch = _csv_epoch(header, header_line, path)
     meta = {
         "format_version": header["format_version"],
         "object_name": header.get("object_name"),
-        "lines": tuple(row_lines),
+        "lines": tuple(int(k) for k in np.asarray(row_lines)[keep]),
+        "rejected": counts,
     }
     return EphemerisTable(
         epoch,

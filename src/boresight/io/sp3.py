@@ -33,7 +33,10 @@ Velocities
     file's own velocities (0.1 µm/s resolution) are better. ``metadata["velocity_source"]`` says which.
 Records and gaps
     A position flagged bad or absent (any coordinate ``999999.999999`` or all three ``0.000000``, as
-    the format prescribes) rejects that record; so does, in a ``V`` file, a bad velocity. Steps longer
+    the format prescribes) rejects that record; so does, in a ``V`` file, a bad velocity; so does,
+    unless ``strict``, a position or velocity no Earth orbit has (``implausible_radius``,
+    ``implausible_speed``: docs/reliability.md §26, bounds in :mod:`boresight.frames._orbit_records`;
+    ``strict`` makes those an error naming the line). Steps longer
     than ``max_gap_s`` (default 1.5 × the header's epoch interval) split the table into segments that
     are never interpolated across; a segment of one sample cannot be interpolated and is rejected
     (``isolated``). ``metadata["accounting"]`` holds the :class:`StreamAccounting` (``n_in = n_used +
@@ -58,6 +61,7 @@ import numpy as np
 
 from .._lexing import ascii_lines, check_increasing, parse_number, quiet, read_file_bytes
 from ..errors import InputError, ParseError
+from ..frames._orbit_records import screen_state_vectors
 from ..frames.earth import gcrs_from_itrs
 from ..frames.ephemeris_table import EphemerisTable
 from ..frames.time import SECONDS_PER_DAY, Epoch
@@ -85,7 +89,7 @@ _TIME_SYSTEMS = {
 _SAT = re.compile(r"^[A-Z ](?: \d|\d\d)$")
 _UINT = re.compile(r"^\d{1,9}$")
 _MJD_GPS_ZERO = 44244  # 1980-01-06, start of GPS week 0
-_REASONS = ("bad_position", "bad_velocity", "isolated")
+_REASONS = ("bad_position", "bad_velocity", "implausible_radius", "implausible_speed", "isolated")
 
 
 @dataclass(frozen=True, eq=False)
@@ -570,7 +574,31 @@ def _lagrange_derivative(t, f, m):
     return out / scale[:, None]
 
 
-def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
+def _screen(sp3, rows, strict, counts):
+    """The records ``rows`` whose position (and velocity) an Earth orbit can have; the others counted
+    in ``counts`` (``strict``: the ParseError of the first; bounds in
+    :mod:`boresight.frames._orbit_records`)."""
+    r_m = sp3.r_km[rows] * 1000.0
+    v_m_s = sp3.v_dm_s[rows] * 0.1 if sp3.has_velocity else None
+    fields = ("epoch", "x (km)", "y (km)", "z (km)", "vx (dm/s)", "vy (dm/s)", "vz (dm/s)")
+    # the epoch order is the file's (checked on the records kept), the values are bounded by the parser
+    ok, found = screen_state_vectors(
+        sp3.path,
+        np.zeros(rows.size),
+        r_m,
+        v_m_s,
+        sp3.line[rows],
+        strict=strict,
+        fields=fields,
+        check_time=False,
+        time_order=False,
+    )
+    counts["implausible_radius"] = found["implausible_radius"]
+    counts["implausible_speed"] = found["implausible_speed"]
+    return rows[ok]
+
+
+def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None, strict=True, rejected=None):
     """One satellite of an :class:`SP3File` as an :class:`EphemerisTable` in I (GCRS axes, m, m/s).
 
     Parameters
@@ -586,6 +614,14 @@ def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
         velocities).
     max_gap_s : float, optional
         Longer steps split the table (default 1.5 × the header's epoch interval; ``numpy.inf``: never).
+    strict : bool
+        A position (or a ``V`` file's velocity) no Earth orbit has (``implausible_radius``,
+        ``implausible_speed``: the bounds of :mod:`boresight.frames._orbit_records`) is a ParseError
+        naming the line (default); with False that record is rejected and counted. The format's
+        own flags for a bad or absent value (``bad_position``, ``bad_velocity``) and lone samples
+        between gaps (``isolated``) are rejected either way: the file declares them unusable.
+    rejected : dict, optional
+        Filled with the rejected records by reason (every reason listed, added to what is there).
 
     Returns
     -------
@@ -620,8 +656,10 @@ def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
     if sp3.has_velocity:
         v = sp3.v_dm_s[rows]
         bad_v = ~bad_r & (np.any(np.abs(v) == BAD_VALUE, axis=1) | np.all(v == 0.0, axis=1))
-    rejected = {"bad_position": int(bad_r.sum()), "bad_velocity": int(bad_v.sum()), "isolated": 0}
+    counts = dict.fromkeys(_REASONS, 0)
+    counts.update(bad_position=int(bad_r.sum()), bad_velocity=int(bad_v.sum()))
     keep = rows[~bad_r & ~bad_v]
+    keep = _screen(sp3, keep, strict, counts)
     t1, t2, scale, offset_s = _epochs_tt(sp3)
     e = sp3.epoch_index[keep]
     if keep.size:
@@ -630,11 +668,11 @@ def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
         # lone samples between gaps cannot be interpolated
         seg_break = np.concatenate([[True], np.diff(t_rel) > gap, [True]])
         lone = seg_break[:-1] & seg_break[1:]
-        rejected["isolated"] = int(lone.sum())
+        counts["isolated"] = int(lone.sum())
         keep, e = keep[~lone], e[~lone]
     if keep.size < 2:
         raise ParseError(
-            f"satellite {sid}: {keep.size} usable records of {n_in} (rejected {rejected}); need at least 2",
+            f"satellite {sid}: {keep.size} usable records of {n_in} (rejected {counts}); need at least 2",
             path=sp3.path,
             line=int(sp3.line[rows[0]]) if n_in else 3,
             field="satellite",
@@ -658,7 +696,10 @@ def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
             f"derived: derivative of the {2 * nodes + 1}-point Lagrange polynomial of the positions in I"
         )
     n_used = int(keep.size)
-    accounting = StreamAccounting("orbit", n_in, n_used, rejected, {})
+    accounting = StreamAccounting("orbit", n_in, n_used, counts, {})
+    if rejected is not None:
+        for reason, n in counts.items():
+            rejected[reason] = rejected.get(reason, 0) + n
     clock_unknown = int(np.count_nonzero(np.abs(sp3.clock_us[keep]) == BAD_VALUE))
     fl = sp3.flags[keep]
     metadata = {
@@ -685,7 +726,9 @@ def sp3_ephemeris(sp3, satellite, *, eop=None, nodes=4, max_gap_s=None):
     )
 
 
-def read_sp3(path, satellite, *, eop=None, nodes=4, max_gap_s=None, check_epoch_count=True):
+def read_sp3(
+    path, satellite, *, eop=None, nodes=4, max_gap_s=None, check_epoch_count=True, strict=True, rejected=None
+):
     """Read one satellite of an SP3-c/d file into an :class:`EphemerisTable` in I.
 
     :func:`read_sp3_file` then :func:`sp3_ephemeris`; see them for the parameters. Raises only
@@ -697,4 +740,6 @@ def read_sp3(path, satellite, *, eop=None, nodes=4, max_gap_s=None, check_epoch_
         eop=eop,
         nodes=nodes,
         max_gap_s=max_gap_s,
+        strict=strict,
+        rejected=rejected,
     )
