@@ -26,8 +26,16 @@
   ``metadata["tle_age_days"]`` is the run epoch minus the TLE epoch.
 
 ``metadata`` gains ``orbit_source`` (``csv``, ``oem``, ``sp3``, ``tle``), ``epoch_shift_s`` (table
-epoch − run epoch), ``samples_in_file`` and ``samples_used``, ``covered_s`` (the file's span, run
-seconds) and ``needed_s``.
+epoch − run epoch), ``samples_in_file`` (the records the reader kept) and ``samples_used`` (those after
+the cut), ``covered_s`` (the file's span, run seconds) and ``needed_s``.
+
+Record-level defects (docs/reliability.md §26): ``strict`` is passed to the table's reader; with
+``strict=False`` a bad state vector is rejected, counted in ``rejected``, and the table is the file's
+without it. A rejected record leaves a longer step, judged by the table's own rules as a missing record
+is: the span check above (a rejected first or last record can leave the run uncovered), and for an
+SP3 table (``max_gap_s`` = 1.5 epoch intervals) the gap check: a gap with telescope registrations
+inside it is refused. The orbit CSV and the OEM are read without a gap limit, as before: their
+Hermite stencil spans a missing or rejected record.
 """
 
 import pathlib
@@ -176,7 +184,9 @@ def _tle_table(path, inst_epoch, tel_span, st_span, eop):
     return table
 
 
-def read_run_orbit(run_dir, inst_epoch, *, telescope_t_s=(), tracker_t_s=(), eop=None):
+def read_run_orbit(
+    run_dir, inst_epoch, *, telescope_t_s=(), tracker_t_s=(), eop=None, strict=True, rejected=None
+):
     """The run's orbit on its time axis (module docstring).
 
     Parameters
@@ -188,6 +198,15 @@ def read_run_orbit(run_dir, inst_epoch, *, telescope_t_s=(), tracker_t_s=(), eop
         Record times [s after ``inst_epoch``] whose span the orbit must cover.
     eop : EarthOrientation, optional
         For an SP3 file's ITRS → GCRS rotation and a TLE's UT1 − UTC (default zero EOP).
+    strict : bool
+        Passed to the table's reader: a record-level defect of one state vector is a ParseError
+        (default); with False that record is rejected and counted (docs/reliability.md §26). A TLE
+        has no records to reject.
+    rejected : dict, optional
+        Filled with the reader's rejected records by reason (every reason of that reader listed):
+        :data:`~boresight.frames._orbit_records.ORBIT_REJECTION_REASONS` for the CSV and the OEM,
+        the SP3 reader's own reasons for an SP3 file, nothing for a TLE. The table's
+        ``metadata["samples_in_file"]`` is then the number of records the reader kept.
 
     Returns
     -------
@@ -196,8 +215,10 @@ def read_run_orbit(run_dir, inst_epoch, *, telescope_t_s=(), tracker_t_s=(), eop
     Raises
     ------
     ParseError
-        No orbit file, a malformed one, an SP3 file of several satellites, or an orbit that does not
-        cover the run (with the spans).
+        No orbit file, a malformed one, an SP3 file of several satellites, an orbit that does not
+        cover the run (with the spans), or one with a gap longer than its ``max_gap_s`` (an SP3 file's
+        1.5 epoch intervals; a rejected record leaves such a gap like a missing one) with telescope
+        registrations inside it.
     """
     from ..frames.oem import read_oem
     from ..frames.orbit_csv import read_orbit_csv
@@ -227,9 +248,45 @@ def read_run_orbit(run_dir, inst_epoch, *, telescope_t_s=(), tracker_t_s=(), eop
                 line=3,
                 field="satellite",
             )
-        table = sp3_ephemeris(sp3, sats[0], eop=eop)
+        table = sp3_ephemeris(sp3, sats[0], eop=eop, strict=strict, rejected=rejected)
     elif kind == "oem":
-        table = read_oem(path)
+        table = read_oem(path, strict=strict, rejected=rejected)
     else:
-        table = read_orbit_csv(path)
-    return _rereference(table, inst_epoch, path, kind, tel_span, st_span), path
+        table = read_orbit_csv(path, strict=strict, rejected=rejected)
+    table = _rereference(table, inst_epoch, path, kind, tel_span, st_span)
+    _check_gaps(table, telescope_t_s, path, kind)
+    return table, path
+
+
+def _check_gaps(table, telescope_t_s, path, kind):
+    """Refuse a table whose gaps (steps above its ``max_gap_s``) hold telescope registrations.
+
+    The table would refuse those queries later (a DataRangeError deep in the calibration); here the
+    refusal names the file and the gap, as the span check does. A gap between registrations is
+    harmless: the orbit is only evaluated at their times.
+    """
+    if table.max_gap_s is None or table.t_s.size < 2:
+        return
+    t = table.t_s
+    gaps = np.flatnonzero(np.diff(t) > table.max_gap_s)
+    tel = np.sort(np.asarray(telescope_t_s, dtype=np.float64))
+    for g in gaps:
+        a, b = float(t[g]), float(t[g + 1])
+        k = int(np.searchsorted(tel, a, side="right"))
+        if k < tel.size and tel[k] < b:
+            raise ParseError(
+                f"the {kind} orbit has a gap from t_s {a:.3f} to {b:.3f} s after the run epoch "
+                f"({b - a:.3f} s, longer than its max_gap_s = {table.max_gap_s:g} s; records rejected: "
+                f"{_rejected_of(table)}) with telescope registrations inside it, the first at t_s "
+                f"{float(tel[k]):.3f} s: supply an orbit without the gap",
+                path=path,
+            )
+
+
+def _rejected_of(table):
+    """The reader's rejected records of ``table`` by reason, the nonzero ones (or 'none')."""
+    meta = table.metadata
+    acc = meta.get("accounting")
+    counts = dict(acc.rejected) if acc is not None else dict(meta.get("rejected", {}))
+    shown = {k: v for k, v in counts.items() if v}
+    return shown or "none"

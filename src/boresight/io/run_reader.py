@@ -20,8 +20,9 @@ and converted on read, counted in each stream's ``repaired`` (docs/flight-data.m
 ``calibrate`` reads with ``sort=True, dedupe=True``: records in canonical order whatever the order of
 the file's lines (bit-identical arrays for shuffled files) and identical repeats dropped, both counted.
 The defaults refuse both (docs/reliability.md §8). The defaults are also ``strict``: a record-level
-defect of either telemetry file is an error; ``calibrate`` reads with ``strict=False`` (unless
-``--strict``), rejecting such a record and counting it by reason (docs/reliability.md §26).
+defect of a telemetry file, the orbit table or the catalog is an error; ``calibrate`` reads with
+``strict=False`` (unless ``--strict``), rejecting such a record and counting it by reason
+(docs/reliability.md §26).
 """
 
 import dataclasses
@@ -163,8 +164,10 @@ def read_run(
         Passed to :func:`~boresight.io.star_tracker_reader.read_star_trackers` (``sort`` and ``dedupe``
         also to :func:`~boresight.io.telescope_reader.read_telescope_stars`).
     strict : bool
-        Passed to both telemetry readers: a record-level defect is a ParseError (default); with
-        False it rejects that record, counted by reason in the stream's accounting.
+        Passed to both telemetry readers, the orbit's reader and the catalog's: a record-level defect
+        is a ParseError (default); with False it rejects that record, counted by reason in the
+        stream's accounting. The orbit's accounting counts the records of the file (``in``) and those
+        the reader kept (``used``, before the cut to the run's span).
     eop : EarthOrientation, optional
         Earth orientation for an ``orbit.sp3`` (ITRS → GCRS) or an ``orbit.tle`` (UT1 − UTC); default
         zero (:mod:`boresight.io.run_orbit`).
@@ -224,8 +227,15 @@ def read_run(
     tel_t = np.asarray(tel.t_s)
     if tracker_ends.size:
         tel_t = tel_t[(tel_t >= tracker_ends.min()) & (tel_t <= tracker_ends.max())]
+    orb_rejected = {}
     orbit, orbit_path = read_run_orbit(
-        run, inst.epoch, telescope_t_s=tel_t, tracker_t_s=tracker_ends, eop=eop
+        run,
+        inst.epoch,
+        telescope_t_s=tel_t,
+        tracker_t_s=tracker_ends,
+        eop=eop,
+        strict=strict,
+        rejected=orb_rejected,
     )
     cat_path = _need(run / "catalog.csv")
     cat_rejected = dict.fromkeys(CATALOG_REJECTION_REASONS, 0)
@@ -242,8 +252,10 @@ def read_run(
     acc = {"star_trackers": st.accounting}
     acc.update({h.accounting.stream: h.accounting for h in st.heads})
     acc["telescope_stars"] = tel.accounting
-    n_orb = int(orbit.t_s.size)
-    acc["orbit"] = StreamAccounting("orbit", n_orb, n_orb, {}, {})
+    # in: the records of the file; used: those the reader kept (the cut to the run's span, which
+    # drops no record for a defect, is metadata["samples_used"])
+    n_orb = int(orbit.metadata["samples_in_file"])
+    acc["orbit"] = StreamAccounting("orbit", n_orb + sum(orb_rejected.values()), n_orb, orb_rejected, {})
     n_cat = len(catalog.ids)
     acc["catalog"] = StreamAccounting("catalog", n_cat + sum(cat_rejected.values()), n_cat, cat_rejected, {})
     return RunData(
