@@ -34,7 +34,8 @@ def add_arguments(p):
     p.add_argument(
         "--strict",
         action="store_true",
-        help="refuse a telemetry file with any bad record (default: reject the record, counted)",
+        help="refuse an input file (telemetry, orbit, catalog) with any bad record "
+        "(default: reject the record, counted)",
     )
     add_telemetry_map(p)
     p.add_argument(

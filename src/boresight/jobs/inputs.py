@@ -242,7 +242,8 @@ def load_run(run_dir, *, strict=False, eop=None, telemetry_map=None):
     """Read a run directory into :class:`CalibrationInputs` (as ``boresight calibrate`` reads it).
 
     :func:`boresight.io.run_reader.read_run` with ``sort=True, dedupe=True``; ``strict`` makes a
-    record-level defect of the telemetry files an error instead of a rejected, counted record; ``eop``
+    record-level defect of an input file (the telemetry, the orbit table, the catalog) an error
+    instead of a rejected, counted record; ``eop``
     as there (an ``orbit.sp3`` or ``orbit.tle``); ``telemetry_map`` a telemetry mapping file
     (docs/flight-data.md). ``truth.json`` is never read.
     """

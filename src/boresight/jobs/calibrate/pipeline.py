@@ -73,8 +73,8 @@ def _config(config):
 def run_stages(run_dir, *, config=None, progress=None, strict=False, telemetry_map=None):
     """Stages 1-5 on a run directory without writing anything; returns :class:`StageResults`.
 
-    ``strict`` makes a record-level defect of the telemetry files an error instead of a rejected,
-    counted record (:func:`boresight.io.readers.read_run`).
+    ``strict`` makes a record-level defect of an input file (the telemetry, the orbit table, the
+    catalog) an error instead of a rejected, counted record (:func:`boresight.io.readers.read_run`).
     """
     if config is not None and not isinstance(config, CalibrationConfig):
         raise InputError(f"config must be a CalibrationConfig, got {type(config).__name__}")
@@ -291,8 +291,8 @@ def calibrate_run(
         ``progress(stage, k, n)`` with ``k`` the stages done of ``n = len(STAGES)``: before each
         stage, and ``progress("done", n, n)`` after the report.
     strict : bool
-        A record-level defect of the telemetry files is an error (default: the record is rejected
-        and counted by reason in the accounting).
+        A record-level defect of an input file (the telemetry, the orbit table, the catalog) is an
+        error (default: the record is rejected and counted by reason in the accounting).
     telemetry_map : path-like, optional
         Telemetry mapping file (default ``RUN_DIR/telemetry.toml`` when present; docs/flight-data.md).
     eop : EarthOrientation or path-like, optional
