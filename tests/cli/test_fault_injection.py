@@ -358,6 +358,12 @@ CASES = [
         ("catalog.csv", "field mag", "expected a finite number"),
     ),
     (
+        "s26-orbit-bad-record-strict",
+        _calib("--strict"),
+        lambda c: _edit_record(c["run"] / "orbit.csv", 5, 1, "nan"),
+        ("orbit.csv", "field x_I_m", "expected a finite decimal number"),
+    ),
+    (
         "s23-star-trackers-empty",
         _calib(),
         lambda c: (c["run"] / "star_trackers.csv").write_text(""),
