@@ -1,4 +1,4 @@
-"""`import boresight` must stay under 0.3 s: no heavy imports at top level (issue 2, section 5)."""
+"""`import boresight` must stay under 0.3 s: no heavy imports at top level."""
 
 import subprocess
 import sys

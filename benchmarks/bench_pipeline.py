@@ -1,4 +1,4 @@
-"""The calibration pipeline (issue 5): ``calibrate_run`` on the reference run directory ``paper-acac``.
+"""The calibration pipeline: ``calibrate_run`` on the reference run directory ``paper-acac``.
 
 Target: < 5 s wall time for the whole calibration, report directory included. Rows: the whole
 ``calibrate_run`` (figures included), the same without figures, and the per-stage split of the best

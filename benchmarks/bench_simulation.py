@@ -1,4 +1,4 @@
-"""Scenario simulator (issue 4): the reference scenario ``paper-acac`` end to end.
+"""Scenario simulator: the reference scenario ``paper-acac`` end to end.
 
 Target: simulating the reference scenario (1000 s, 4 heads at 8 Hz = 32 000 tracker samples, every
 telescope transit with its TDI crossing solved, aberration per transit) takes < 5 s, files included.

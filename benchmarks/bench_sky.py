@@ -1,4 +1,4 @@
-"""Star catalogs (issue 3): default-catalog load cold/warm, 10³ cone queries, a 1000 s strip query.
+"""Star catalogs: default-catalog load cold/warm, 10³ cone queries, a 1000 s strip query.
 
 Targets: warm load of the Gaia catalog < 0.5 s. Baselines: a brute-force numpy search for the
 cones (dot products against every star), a cold load for the warm one.

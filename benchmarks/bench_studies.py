@@ -1,4 +1,4 @@
-"""Monte Carlo studies (issue 6): runs per minute with 1 and 2 local workers, and where time goes.
+"""Monte Carlo studies: runs per minute with 1 and 2 local workers, and where time goes.
 
 Rows, for each model:
 

@@ -1,4 +1,4 @@
-"""RELIABILITY 25: outputs are written atomically; a failed write leaves the old file intact."""
+"""docs/reliability.md §25: outputs are written atomically; a failed write leaves the old file intact."""
 
 import pytest
 

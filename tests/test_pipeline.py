@@ -1,4 +1,4 @@
-"""The calibration pipeline end to end (issue 5): ``calibrate_run``, the report directory, robustness.
+"""The calibration pipeline end to end: ``calibrate_run``, the report directory, robustness.
 
 Fast tests run a SHORT scenario (200 s, one open-cover segment, synthetic faint stars to G = 11);
 the acceptance tests on the reference scenario ``paper-acac`` are marked slow.

@@ -1,4 +1,4 @@
-"""Seeded grids of hard rotation cases shared by the attitude tests (STYLE section 9)."""
+"""Seeded grids of hard rotation cases shared by the attitude tests (near 0° and near 180°, both signs)."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""MRPs, [SB] Eq. (3): round trips, the shadow-set rule (RELIABILITY 7) and relative MRPs."""
+"""MRPs, [SB] Eq. (3): round trips, the shadow-set rule (docs/reliability.md §7) and relative MRPs."""
 
 import numpy as np
 import pytest

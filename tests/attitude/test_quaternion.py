@@ -1,4 +1,5 @@
-"""The quaternion convention of STYLE section 3, each identity a test, plus RELIABILITY 1-2, 4, 6, 22."""
+"""The quaternion convention of docs/conventions.md, each identity a test, plus docs/reliability.md
+§1-2, 4, 6, 22."""
 
 import numpy as np
 import pytest
@@ -28,7 +29,7 @@ from tests.attitude.cases import hard_quats, hard_rotvecs, unit_vectors
 from tests.conftest import random_quats
 
 EPS = np.finfo(float).eps
-ROUND_TRIP_TOL = 1e-13  # rad, RELIABILITY "figures to report"
+ROUND_TRIP_TOL = 1e-13  # rad, docs/reliability.md, "Measured by the tests"
 
 
 def skew(v):
@@ -89,7 +90,8 @@ def test_dcm_is_orthonormal_with_unit_determinant(rng):
 
 
 def test_round_trips_on_1e5_cases_within_1e_13_rad(rng):
-    """RELIABILITY figure: ≥ 1e5 seeded cases incl. near 0 and near 180 deg, round trip ≤ 1e-13 rad."""
+    """docs/reliability.md, "Measured by the tests": ≥ 1e5 seeded cases incl. near 0 and near 180 deg,
+    round trip ≤ 1e-13 rad."""
     q = np.vstack([hard_quats(rng, n_random=1000), random_quats(rng, 100_000)])
     assert len(q) >= 100_000
     err_dcm = relative_angle(quat_from_dcm(dcm_from_quat(q)), q)
@@ -143,7 +145,7 @@ def test_identity_quat_shapes():
     assert identity_quat(5).shape == (5, 4)
 
 
-# --- RELIABILITY 1-2: NaN/Inf, zero norm, non-unit -------------------------------------------------
+# --- docs/reliability.md §1-2: NaN/Inf, zero norm, non-unit ----------------------------------------
 
 
 def test_reliability_1_nan_quaternion_names_row_and_time():
@@ -182,7 +184,7 @@ def test_shape_error_says_expected_and_got():
         normalize(np.ones((3, 5)))
 
 
-# --- RELIABILITY 4: sign continuity ----------------------------------------------------------------
+# --- docs/reliability.md §4: sign continuity -------------------------------------------------------
 
 
 def test_reliability_4_make_continuous_undoes_and_counts_flips(rng):
@@ -206,7 +208,7 @@ def test_make_continuous_along_a_later_axis():
         make_continuous([1.0, 0, 0, 0])
 
 
-# --- RELIABILITY 6: DCM orthogonality ---------------------------------------------------------------
+# --- docs/reliability.md §6: DCM orthogonality ------------------------------------------------------
 
 
 def test_reliability_6_non_orthogonal_dcm_is_an_error():
@@ -231,7 +233,7 @@ def test_reliability_6_nearly_orthogonal_dcm_is_projected_and_counted(rng):
     )
 
 
-# --- RELIABILITY 22: float32 upcast -----------------------------------------------------------------
+# --- docs/reliability.md §22: float32 upcast --------------------------------------------------------
 
 
 def test_reliability_22_float32_is_upcast(rng):

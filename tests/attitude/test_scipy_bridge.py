@@ -1,4 +1,4 @@
-"""The scipy bridge: each identity of STYLE section 3 about scipy's active Rotation, as a test."""
+"""The scipy bridge: each identity of docs/conventions.md about scipy's active Rotation, as a test."""
 
 import numpy as np
 from scipy.spatial.transform import Rotation

@@ -1,4 +1,5 @@
-"""Wahba solvers: QUEST against the q-method, SVD and scipy; covariance honesty; RELIABILITY 5, 17, 21, 22."""
+"""Wahba solvers: QUEST against the q-method, SVD and scipy; covariance honesty; docs/reliability.md
+§5, 17, 21, 22."""
 
 import warnings
 
@@ -28,7 +29,7 @@ from boresight.errors import ConvergenceWarning, GeometryWarning, InputError
 from tests.conftest import random_quats
 
 EPS = np.finfo(np.float64).eps
-AGREE = 1e-10  # rad: QUEST vs q-method / SVD, the RELIABILITY 5 figure
+AGREE = 1e-10  # rad: QUEST vs q-method / SVD, the docs/reliability.md §5 figure
 COND_AGREE = 300.0  # σ ratio up to which eps/gap ≈ eps·condition² stays below AGREE for all solvers
 EXACT = 1e-12  # rad: noise-free recovery of the truth (≈ 2e-7 arcsec)
 FIELD_HALF = 0.65 * DEG  # half width of the paper's 1.3° × 1.3° frame
@@ -252,7 +253,7 @@ def test_mask_entries_are_padding_not_data(rng):
 
 
 # ------------------------------------------------------------------------------------------------
-# RELIABILITY 5: 180°, identity with two vectors, near-collinear
+# docs/reliability.md §5: 180°, identity with two vectors, near-collinear
 
 
 def test_reliability_5_exact_180_identity_and_collinear(rng):
@@ -304,7 +305,7 @@ def test_single_window_with_too_few_vectors_is_an_error(rng):
 
 
 # ------------------------------------------------------------------------------------------------
-# RELIABILITY 17: weights
+# docs/reliability.md §17: weights
 
 
 def test_reliability_17_weights(rng):
@@ -345,7 +346,7 @@ def test_reliability_17_weights(rng):
 
 
 # ------------------------------------------------------------------------------------------------
-# RELIABILITY 21: Newton cap; 22: float32 upcast; shapes
+# docs/reliability.md §21: Newton cap; 22: float32 upcast; shapes
 
 
 @pytest.mark.parametrize("max_iter", [0, 1])

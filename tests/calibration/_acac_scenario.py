@@ -1,4 +1,4 @@
-"""Synthetic ACAC scenario for the window / alignment / CRLB tests ([SB] Sec. 5-6, DESIGN §5).
+"""Synthetic ACAC scenario for the window / alignment / CRLB tests ([SB] Sec. 5-6, the paper-acac scenario).
 
 * Body scan: constant pitch rate 0.015°/s about b2 for ~1000 s, S = B (q_SB = identity).
 * Cover open 0-100, 450-550, 900-1000 s (the ~15° base).

@@ -111,7 +111,7 @@ def nees(e, P):
 
 
 # --------------------------------------------------------------------------------------------------
-# (a) agreement with an independent solve of the same cost (RELIABILITY 19)
+# (a) agreement with an independent solve of the same cost (docs/reliability.md §19)
 
 
 def _lsq_fuse(q_TI, q_TA, sig_c, sig_r):
@@ -335,7 +335,7 @@ def test_boresight_quest_flags():
 
 
 # --------------------------------------------------------------------------------------------------
-# (e) sign invariance (RELIABILITY 4)
+# (e) sign invariance (docs/reliability.md §4)
 
 
 def test_half_negated_inputs_change_nothing():
@@ -367,7 +367,7 @@ def test_output_is_sign_continuous():
 
 
 # --------------------------------------------------------------------------------------------------
-# (f) invalid flags honoured (RELIABILITY 12)
+# (f) invalid flags honoured (docs/reliability.md §12)
 
 
 def test_invalid_entries_are_ignored():

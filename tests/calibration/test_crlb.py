@@ -1,4 +1,4 @@
-"""Cramér-Rao bounds of the alignment and the roll observability ([SB] Sec. 5, DESIGN §4)."""
+"""Cramér-Rao bounds of the alignment and the roll observability ([SB] Sec. 5, docs/roll_observability.md)."""
 
 import numpy as np
 import pytest

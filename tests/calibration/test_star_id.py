@@ -1,4 +1,5 @@
-"""Star identification of TDI transits: consensus lock-in, χ² gate, ambiguity, accounting (issue 5 stage 3).
+"""Star identification of TDI transits (stage 3 of the calibration): consensus lock-in, χ² gate,
+ambiguity, accounting.
 
 Synthetic transits come from :func:`boresight.instruments.register_transits` on the real Gaia catalog
 (G ≤ 9.5) in the strip swept by a constant pitch rate of 0.015°/s, with apparent directions

@@ -1,4 +1,4 @@
-"""Moving-window telescope attitudes ([SB] Sec. 5, Fig. 3; RELIABILITY 14, 16)."""
+"""Moving-window telescope attitudes ([SB] Sec. 5, Fig. 3; docs/reliability.md §14, 16)."""
 
 from dataclasses import replace
 

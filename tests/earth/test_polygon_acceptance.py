@@ -1,4 +1,4 @@
-"""Acceptance of the Earth-observation mode on paper-earth-polygon ([SB] Sec. 7, issue 7).
+"""Acceptance of the Earth-observation mode on paper-earth-polygon ([SB] Sec. 7).
 
 simulate → calibrate (the ACAC stars) → refine (ground points of the pass) → reconstruct over the pass,
 against truth.json. Measured (seed 20260320, 44 of 60 points registered, 14 under cloud, 2 in a chip gap):

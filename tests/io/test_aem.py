@@ -1,4 +1,4 @@
-"""CCSDS AEM writer and strict reader (boresight.io.aem; RELIABILITY 23-25).
+"""CCSDS AEM writer and strict reader (boresight.io.aem; docs/reliability.md §23-25).
 
 Round trip ours → ours bit-exact (numbers and epochs, a UTC leap second included); ADM v2 and v1
 reading (QUATERNION_TYPE, ATTITUDE_DIR, QUATERNION/RATE); each malformed case one ParseError naming

@@ -1,4 +1,4 @@
-"""The validating readers of a run directory (RELIABILITY 1-4, 8, 12-13, 23-24): one test per
+"""The validating readers of a run directory (docs/reliability.md §1-4, 8, 12-13, 23-24): one test per
 malformation class naming file, line and field; accounting; sign flips, renormalisation, canonical
 order; round trips through the writers of ``boresight.io.telemetry``; a simulated run end to end."""
 

@@ -1,4 +1,4 @@
-"""Seeded mutation fuzzing of the validating readers (RELIABILITY 23: "parsers are fuzzed").
+"""Seeded mutation fuzzing of the validating readers (docs/reliability.md §23: the parsers are fuzzed).
 
 Each case mutates a valid file (delete / duplicate / swap characters and lines, insert garbage,
 truncate, change digits; one to three mutations stacked) and asserts that the reader either

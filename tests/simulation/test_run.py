@@ -105,7 +105,7 @@ def test_truth_file(small_run):
     q_VA = np.asarray(truth["alignment"]["q_VA"])
     q_AB = np.asarray(truth["star_trackers"]["q_AB"])
     assert np.allclose(q_VA, compose(w.geometry.q_VS, compose(w.q_SB, conj(q_AB))))
-    # q_VA is off its nominal by 1-3 arcmin (DESIGN §5)
+    # q_VA is off its nominal by 1-3 arcmin (the [truth] of paper-acac.toml)
     assert 60.0 < truth["alignment"]["error_angle_arcsec"] < 180.0
     n_reg = len(truth["telescope_registrations"]["t_s"])
     assert n_reg == len(result.registrations)

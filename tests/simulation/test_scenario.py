@@ -1,4 +1,4 @@
-"""Scenario TOML: the built-in reference loads with DESIGN §5's numbers; every error class is clear."""
+"""Scenario TOML: the built-in reference loads with paper-acac.toml's numbers; every error class is clear."""
 
 import pytest
 

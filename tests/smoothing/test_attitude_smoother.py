@@ -1,4 +1,4 @@
-"""AttitudeSmoother ([SB] Sec. 3-4): noise reduction on a scan, kinematics, pieces, RELIABILITY."""
+"""AttitudeSmoother ([SB] Sec. 3-4): noise reduction on a scan, kinematics, pieces, docs/reliability.md."""
 
 import numpy as np
 import pytest
@@ -66,7 +66,7 @@ def test_noise_reduction_on_a_constant_rate_scan(scan):
 
 
 def test_negating_half_the_quaternions_changes_nothing(scan):
-    # RELIABILITY 4: sign flips are counted and the output is unchanged
+    # docs/reliability.md §4: sign flips are counted and the output is unchanged
     t, _, q_meas, sm = scan
     flip = np.random.default_rng(4).random(t.size) < 0.5
     q_flipped = np.where(flip[:, None], -q_meas, q_meas)
@@ -102,7 +102,7 @@ def test_kinematic_consistency_on_coning_motion():
 
 
 def test_piecewise_references_on_a_long_arc():
-    # RELIABILITY 7: three full turns at 1 deg/s; |sigma| stays small, no jump at piece boundaries
+    # docs/reliability.md §7: three full turns at 1 deg/s; |sigma| stays small, no jump at piece boundaries
     piece_angle = 5 * DEG
     rng = np.random.default_rng(77)
     rate = 1.0 * DEG
@@ -132,7 +132,7 @@ def test_piecewise_references_on_a_long_arc():
 
 
 def test_too_fast_for_the_sampling_is_an_error():
-    # RELIABILITY 7: a piece whose samples would turn > 90 deg from its reference is refused
+    # docs/reliability.md §7: a piece whose samples would turn > 90 deg from its reference is refused
     t = DT * np.arange(400)
     q = _scan(40 * DEG, t)  # 5 deg per sample: 59 samples of overlap span far more than 90 deg
     with pytest.raises(InputError, match=r"turn more than 90° .*\|sigma\| = "):
@@ -140,7 +140,7 @@ def test_too_fast_for_the_sampling_is_an_error():
 
 
 def test_time_tags_out_of_order_name_both_records():
-    # RELIABILITY 8
+    # docs/reliability.md §8
     t = DT * np.arange(200)
     t[120], t[121] = t[121], t[120]
     with pytest.raises(
@@ -156,7 +156,7 @@ def test_time_tags_out_of_order_name_both_records():
 
 
 def test_gaps_split_segments_and_gap_queries_raise():
-    # RELIABILITY 9
+    # docs/reliability.md §9
     rate = 0.015 * DEG
     t = np.concatenate([DT * np.arange(400), 100.0 + DT * np.arange(400)])
     q = _scan(rate, t)
@@ -178,7 +178,7 @@ def test_gaps_split_segments_and_gap_queries_raise():
 
 
 def test_irregular_sampling_uses_the_time_aware_filter(rng):
-    # RELIABILITY 10: on jittered tags the time-aware filter stays exact; an index-based one does not
+    # docs/reliability.md §10: on jittered tags the time-aware filter stays exact; an index-based one does not
     t = np.cumsum(rng.uniform(0.05, 0.2, 500))
     y = np.stack([t**2, t**3 / 100, np.ones_like(t)], axis=-1)
     err_time = np.max(np.abs(savgol_time(t, y, 21, 3) - y))
@@ -200,7 +200,7 @@ def test_irregular_sampling_uses_the_time_aware_filter(rng):
     ],
 )
 def test_savgol_argument_errors(kwargs, message):
-    # RELIABILITY 20: error type and the values in the message
+    # docs/reliability.md §20: error type and the values in the message
     t = DT * np.arange(200)
     q = _scan(0.015 * DEG, t)
     with pytest.raises(InputError, match=message):

@@ -83,7 +83,7 @@ def test_time_aware_equals_uniform_on_uniform_times(rng, window, order):
 def test_exact_on_polynomials_edges_included(rng, window, order):
     n = 300
     t_uni = 0.125 * np.arange(n)
-    t_irr = np.cumsum(rng.uniform(0.02, 0.3, n))  # irregular sampling (RELIABILITY 10)
+    t_irr = np.cumsum(rng.uniform(0.02, 0.3, n))  # irregular sampling (docs/reliability.md §10)
     for t in (t_uni, t_irr):
         x = (t - t.mean()) / (t.max() - t.min())  # scaled time keeps the test values O(1)
         coef = _poly(rng, order)

@@ -58,7 +58,7 @@ NEES_STUDY = textwrap.dedent(
 
 @pytest.mark.campaign
 def test_nees_of_q_VA_over_1000_runs(tmp_path):
-    """DESIGN §4 / RELIABILITY: mean NEES of q_VA (3 dof) in [2.85, 3.15] (1000 runs, ~60 s).
+    """docs/accuracy.md / docs/reliability.md: mean NEES of q_VA (3 dof) in [2.85, 3.15] (1000 runs, ~60 s).
 
     The per-run path is the synthetic model: paper-acac telescope, noise and cover schedule, a
     random sky of 10 stars/deg² (≈ 55 transits), fused 4-head cluster noise at 8 Hz, the cluster
