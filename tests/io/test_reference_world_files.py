@@ -111,3 +111,40 @@ def test_catalog_stays_the_users_while_the_telescope_sees_the_moved_sky(runs):
         assert dx < d_arcsec[star] + 0.05, (star, dx, d_arcsec[star])
         moved += dx > 1e-3
     assert moved > 0
+
+
+def test_instrument_may_split_the_slow_error_bound_by_spectrum(runs, tmp_path):
+    """Optional per-head keys: the periodic and field-of-view parts of the bound, each with its scale."""
+    from boresight.errors import ParseError
+
+    *_, d = runs
+    text = (d / "rich" / "instrument.toml").read_text()
+    split = (
+        "slow_error_periodic_sigma_arcsec = 1.0606601717798212\nslow_error_period_s = 5653.0\n"
+        "slow_error_fov_sigma_arcsec = 1.0\nslow_error_fov_correlation_deg = 10.0\n"
+    )
+    f = tmp_path / "instrument.toml"
+    f.write_text(text.replace("\nslow_error_sigma_arcsec", "\n" + split + "slow_error_sigma_arcsec"))
+    inst = read_instrument(f)
+    for h in inst.star_trackers:
+        assert (h.slow_error_period_s, h.slow_error_fov_correlation_deg) == (5653.0, 10.0)
+        assert h.slow_error_periodic_sigma_arcsec == pytest.approx(1.5 / np.sqrt(2.0))
+    assert read_instrument(d / "rich" / "instrument.toml").star_trackers[0].slow_error_period_s == 0.0
+    # a part without its scale, or parts beyond the bound, are refused
+    f.write_text(
+        text.replace(
+            "\nslow_error_sigma_arcsec", "\nslow_error_fov_sigma_arcsec = 1.0\nslow_error_sigma_arcsec", 1
+        )
+    )
+    with pytest.raises(ParseError, match="needs slow_error_fov_correlation_deg"):
+        read_instrument(f)
+    f.write_text(
+        text.replace(
+            "\nslow_error_sigma_arcsec",
+            "\nslow_error_periodic_sigma_arcsec = 2.0\nslow_error_period_s = 5653.0\nslow_error_sigma_arcsec",
+            1,
+        )
+    )
+    with pytest.raises(ParseError, match="exceed the bound") as exc:
+        read_instrument(f)
+    assert exc.value.field == "star_trackers[0].slow_error_sigma_arcsec"

@@ -24,7 +24,14 @@ window covariances, the reconstruction).
   covariance on a grid; modes kept until 99.9 % of the variance, at most 16 per axis: the
   covariance is reproduced to 2.4 % at τ = the span and < 1 % for τ ≥ 3 spans (measured in the
   tests); faster errors
-  average down over the scan like white noise and belong in the heads' white σ).
+  average down over the scan like white noise and belong in the heads' white σ). A head may declare
+  parts of its slow error with their own spectrum instead (:class:`SlowErrorTerms`): an
+  orbit-periodic (thermal) term, covariance ``σ_P² cos(2π Δt / P)`` (a sinusoid of random phase),
+  and a field-of-view term, a smooth function of the head's boresight direction ``a(t)`` on the sky
+  with covariance ``σ_F² exp(−|a(t) − a(t')|² / (2 L²))`` evaluated along the head's own boresight
+  path; the rest of the bound keeps the exponential model. Such terms are nearly constant over a
+  scan: an exponential process of the same 1σ puts too little of its variance into the scan mean,
+  which is what the mounts absorb (docs/accuracy.md, the q_TA of a head that pairs with two others).
 
 The last two perturb the heads' *data*, and the mounts are estimated from the same data: a
 perturbation ``c_p(t)`` of head p's view of A (A axes) moves the linearised mount solution by
@@ -46,11 +53,14 @@ from .mounts import gauge_jacobian, kkt_matrix, mount_normal
 
 __all__ = [
     "ClusterSystematics",
+    "SlowErrorTerms",
     "cluster_systematics",
     "fusion_weights",
     "head_perturbation_response",
+    "kernel_modes",
     "kl_modes",
     "mount_factor_matrix",
+    "slow_error_modes",
 ]
 
 _KL_VARIANCE = 0.999  # fraction of a slow error's variance over the data span kept in its modes
@@ -182,6 +192,92 @@ def kl_modes(t, tau, *, variance=_KL_VARIANCE, max_modes=_KL_MAX_MODES, grid=_KL
     return np.stack([np.interp(t, tg, modes[:, i]) for i in range(m)], axis=-1)
 
 
+@dataclass(frozen=True)
+class SlowErrorTerms:
+    """Parts of the heads' slow errors declared with their own spectrum (module Notes), per head (H,).
+
+    Attributes
+    ----------
+    periodic_sigma : array_like, shape (H,)
+        1σ per T axis [rad] of an orbit-periodic term (a sinusoid of amplitude √2 σ, random phase).
+    period_s : array_like, shape (H,)
+        Its period [s] (> 0 where ``periodic_sigma`` > 0).
+    fov_sigma : array_like, shape (H,)
+        1σ per T axis [rad] of a field-of-view term (a smooth function of the boresight direction).
+    fov_correlation_rad : array_like, shape (H,)
+        Its correlation length L on the sky [rad] (> 0 where ``fov_sigma`` > 0).
+    boresight_I : array_like, shape (H, N, 3), optional
+        Each head's boresight direction at the samples (NaN where unknown): needed for the
+        field-of-view term, whose correlation follows the boresight's path, not the time.
+    """
+
+    periodic_sigma: object
+    period_s: object
+    fov_sigma: object
+    fov_correlation_rad: object
+    boresight_I: object = None
+
+    def has_terms(self, p):
+        return bool(np.asarray(self.periodic_sigma)[p] > 0 or np.asarray(self.fov_sigma)[p] > 0)
+
+
+def kernel_modes(t, tg, K, *, variance=_KL_VARIANCE, max_modes=_KL_MAX_MODES):
+    """Modes (N, m) [units of √K] of a covariance ``K`` given on the grid ``tg``, interpolated to ``t``:
+    the leading eigenvectors holding the fraction ``variance`` of its trace (at most ``max_modes``)."""
+    lam, vec = np.linalg.eigh(0.5 * (K + K.T))
+    lam, vec = np.clip(lam[::-1], 0.0, None), vec[:, ::-1]
+    if not lam.sum() > 0:
+        return np.zeros((np.size(t), 0))
+    m = int(np.searchsorted(np.cumsum(lam) / lam.sum(), variance) + 1)
+    m = min(m, max_modes, lam.size)
+    modes = vec[:, :m] * np.sqrt(lam[:m])
+    return np.stack([np.interp(t, tg, modes[:, i]) for i in range(m)], axis=-1)
+
+
+def slow_error_modes(
+    t,
+    sigma_exp,
+    tau,
+    *,
+    periodic_sigma=0.0,
+    period_s=None,
+    fov_sigma=0.0,
+    fov_correlation_rad=None,
+    boresight_I=None,
+    grid=_KL_GRID,
+):
+    """Modes (N, m) [rad] of one head-axis slow error: exponential + periodic + field-of-view (Notes).
+
+    ``sigma_exp``, ``periodic_sigma``, ``fov_sigma`` are 1σ [rad]; ``boresight_I`` (N, 3) the head's
+    boresight at ``t`` (NaN where unknown; needed when ``fov_sigma`` > 0).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    tg = np.linspace(t.min(), t.max(), min(grid, max(2, t.size)))
+    dt = tg[:, None] - tg[None, :]
+    K = np.zeros((tg.size, tg.size))
+    if sigma_exp > 0:
+        if not (np.isfinite(tau) and tau > 0):
+            raise InputError(f"the correlation time of a slow error must be > 0 s, got {tau!r}")
+        K += sigma_exp**2 * np.exp(-np.abs(dt) / tau)
+    if periodic_sigma > 0:
+        if not (period_s is not None and np.isfinite(period_s) and period_s > 0):
+            raise InputError(f"a periodic slow error needs a period > 0 s, got {period_s!r}")
+        K += periodic_sigma**2 * np.cos(2.0 * np.pi * dt / period_s)
+    if fov_sigma > 0:
+        L = fov_correlation_rad
+        if not (L is not None and np.isfinite(L) and L > 0):
+            raise InputError(f"a field-of-view slow error needs a correlation length > 0, got {L!r}")
+        a = None if boresight_I is None else np.asarray(boresight_I, dtype=np.float64)
+        ok = np.zeros(t.size, bool) if a is None else np.all(np.isfinite(a), axis=-1)
+        if ok.sum() < 2:
+            raise InputError("a field-of-view slow error needs the head's boresight at two samples or more")
+        ag = np.stack([np.interp(tg, t[ok], a[ok, i]) for i in range(3)], axis=-1)
+        ag /= np.linalg.norm(ag, axis=-1, keepdims=True)
+        d2 = np.sum((ag[:, None, :] - ag[None, :, :]) ** 2, axis=-1)
+        K += fov_sigma**2 * np.exp(-d2 / (2.0 * L**2))
+    return kernel_modes(t, tg, K)
+
+
 def mount_factor_matrix(mounts):
     """``L_m`` (3H × 3H) with ``ε = L_m z``, z ~ N(0, I): a square root of ``mounts.cov_joint``."""
     cov = mounts.cov_joint
@@ -201,6 +297,7 @@ def cluster_systematics(
     time_tag_common_sigma_s=0.0,
     slow_sigma_T=None,
     slow_tau_s=None,
+    slow_terms=None,
     out_used=None,
     boresights_only=False,
 ):
@@ -227,6 +324,9 @@ def cluster_systematics(
         1σ of each head's slow error per T axis [rad].
     slow_tau_s : array_like, shape (H,), optional
         Correlation time of each head's slow error [s].
+    slow_terms : SlowErrorTerms, optional
+        Parts of the slow errors with their own spectrum (periodic, field-of-view), on top of the
+        exponential part ``slow_sigma_T``; a head without them keeps the exponential modes only.
     out_used, boresights_only
         The fusion the factors are for (default: the full fusion of ``used``; the paper's limited
         one with ``boresights_only`` and its own ``out_used``): :func:`head_perturbation_response`.
@@ -263,19 +363,34 @@ def cluster_systematics(
         keep = np.flatnonzero(np.r_[s, time_tag_common_sigma_s] > 0)
         perturb.append(c[..., keep])
         names.append("time_tags")
-    if slow_sigma_T is not None and np.any(np.asarray(slow_sigma_T) > 0):
-        sig = np.broadcast_to(np.asarray(slow_sigma_T, dtype=np.float64), (H, 3))
-        tau = np.broadcast_to(np.asarray(slow_tau_s, dtype=np.float64), (H,))
+    extra = slow_terms is not None and any(slow_terms.has_terms(p) for p in range(H))
+    if extra or (slow_sigma_T is not None and np.any(np.asarray(slow_sigma_T) > 0)):
+        sig = np.broadcast_to(
+            np.asarray(0.0 if slow_sigma_T is None else slow_sigma_T, dtype=np.float64), (H, 3)
+        )
+        tau = np.broadcast_to(np.asarray(1.0 if slow_tau_s is None else slow_tau_s, dtype=np.float64), (H,))
         C_AT = np.swapaxes(dcm_from_quat(mounts.q_TA), -1, -2)
         cols = []
-        modes = {float(x): kl_modes(t, float(x)) for x in np.unique(tau)}  # one expansion per τ
+        modes = {}  # one exponential expansion per τ
         for p in range(H):
-            phi = modes[float(tau[p])]  # (N, m)
+            own = extra and slow_terms.has_terms(p)
             for a in range(3):
-                if sig[p, a] > 0:
-                    cp = np.zeros((H, N, 3, phi.shape[1]))
-                    cp[p] = C_AT[p][None, :, a, None] * (sig[p, a] * phi)[:, None, :]
-                    cols.append(cp)
+                if own:  # the head's declared spectrum: exponential part + periodic + field of view
+                    g = {
+                        k: float(np.asarray(getattr(slow_terms, k))[p])
+                        for k in ("periodic_sigma", "period_s", "fov_sigma", "fov_correlation_rad")
+                    }
+                    b = None if slow_terms.boresight_I is None else np.asarray(slow_terms.boresight_I)[p]
+                    phi = slow_error_modes(t, sig[p, a], float(tau[p]), boresight_I=b, **g)
+                elif sig[p, a] > 0:
+                    if float(tau[p]) not in modes:
+                        modes[float(tau[p])] = kl_modes(t, float(tau[p]))
+                    phi = sig[p, a] * modes[float(tau[p])]  # (N, m)
+                else:
+                    continue
+                cp = np.zeros((H, N, 3, phi.shape[1]))
+                cp[p] = C_AT[p][None, :, a, None] * phi[:, None, :]
+                cols.append(cp)
         perturb.append(np.concatenate(cols, axis=-1))
         names.append("slow_errors")
     for name in ("time_tags", "slow_errors"):

@@ -125,6 +125,12 @@ class HeadSpec:
     field-of-view) errors, 1σ per T axis; ``time_tag_sigma_ms`` the prior 1σ of its time-tag offset
     (``t_reported − t_true``), the common part (:class:`ClusterSpec`) included. Both optional,
     default 0 (an older file declares neither).
+
+    Optionally the spec sheet splits that bound by spectrum (``docs/formats.md``): an orbit-periodic
+    (thermal) part ``slow_error_periodic_sigma_arcsec`` (1σ per axis, i.e. amplitude/√2) with its
+    ``slow_error_period_s``, and a field-of-view part ``slow_error_fov_sigma_arcsec`` with its
+    correlation length on the sky ``slow_error_fov_correlation_deg``; the root sum of squares of the
+    two may not exceed ``slow_error_sigma_arcsec``, whose rest keeps the exponential model.
     """
 
     index: int
@@ -140,6 +146,10 @@ class HeadSpec:
     moon_exclusion_deg: float
     slow_error_sigma_arcsec: float = 0.0
     time_tag_sigma_ms: float = 0.0
+    slow_error_periodic_sigma_arcsec: float = 0.0
+    slow_error_period_s: float = 0.0
+    slow_error_fov_sigma_arcsec: float = 0.0
+    slow_error_fov_correlation_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -219,6 +229,10 @@ _SCHEMA = {
         "moon_exclusion_deg": _ANGLE,
         "slow_error_sigma_arcsec": _NONNEG,
         "time_tag_sigma_ms": _NONNEG,
+        "slow_error_periodic_sigma_arcsec": _NONNEG,
+        "slow_error_period_s": _spec("float", 0.0, 1e9),
+        "slow_error_fov_sigma_arcsec": _NONNEG,
+        "slow_error_fov_correlation_deg": _spec("float", 0.0, 180.0),
     },
 }
 _TOP = (
@@ -388,6 +402,23 @@ def _load_toml(path):
     return text, data
 
 
+def _check_slow_split(ctx, i, h):
+    """The spectral split of a head's slow-error bound: each part with its scale, inside the bound."""
+    for sig, scale in (
+        ("slow_error_periodic_sigma_arcsec", "slow_error_period_s"),
+        ("slow_error_fov_sigma_arcsec", "slow_error_fov_correlation_deg"),
+    ):
+        if getattr(h, sig) > 0 and not getattr(h, scale) > 0:
+            raise ctx.error(f"star_trackers[{i}].{scale}", f"{sig} > 0 needs {scale} > 0")
+    split = math.hypot(h.slow_error_periodic_sigma_arcsec, h.slow_error_fov_sigma_arcsec)
+    if split > h.slow_error_sigma_arcsec * (1.0 + 1e-9) + 1e-12:
+        raise ctx.error(
+            f"star_trackers[{i}].slow_error_sigma_arcsec",
+            f'the periodic and field-of-view parts ({split:.6g}" together) exceed the bound'
+            f' slow_error_sigma_arcsec = {h.slow_error_sigma_arcsec:g}"',
+        )
+
+
 def read_instrument(path):
     """Read and validate ``instrument.toml`` (rules: module docstring).
 
@@ -453,6 +484,7 @@ def read_instrument(path):
         if h.name in names:
             raise ctx.error(f"star_trackers[{i}].name", f"head name {h.name!r} repeated")
         names.add(h.name)
+        _check_slow_split(ctx, i, h)
     return InstrumentDescription(
         path=str(path),
         format_version=data["format_version"],

@@ -338,6 +338,7 @@ def _systematics(run, cfg, specs, mounts, fused, t, model):
     common = float(getattr(run.instrument.cluster, "time_tag_common_sigma_ms", 0.0)) * ms
     tt_own = np.sqrt(np.clip(tt**2 - common**2, 0.0, None))
     slow = np.array([float(getattr(h, "slow_error_sigma_arcsec", 0.0)) for h in specs]) * ARCSEC
+    terms, slow_exp = _slow_error_terms(specs, mounts, fused, slow)
     sc = np.array([h.sigma_cross_arcsec for h in specs]) * ARCSEC
     sr = np.array([h.sigma_roll_arcsec for h in specs]) * ARCSEC
     w = model.smoother.omega(model.t)  # the rate, carried to the whole grid (used where valid only)
@@ -351,8 +352,9 @@ def _systematics(run, cfg, specs, mounts, fused, t, model):
         "omega_A": omega,
         "time_tag_sigma_s": tt_own,
         "time_tag_common_sigma_s": common,
-        "slow_sigma_T": np.repeat(slow[:, None], 3, axis=1),
+        "slow_sigma_T": np.repeat(slow_exp[:, None], 3, axis=1),
         "slow_tau_s": np.full(len(specs), cfg.slow_error_correlation_s),
+        "slow_terms": terms,
     }
     sys_ = cluster_systematics(**args)
     summary = {
@@ -361,6 +363,7 @@ def _systematics(run, cfg, specs, mounts, fused, t, model):
         "time_tag_common_sigma_ms": common / ms,
         "slow_error_sigma_arcsec": (slow / ARCSEC).tolist(),
         "slow_error_correlation_s": cfg.slow_error_correlation_s,
+        **_slow_split_summary(specs, terms, slow_exp),
         "note": (
             "the covariances of q_VA and of every product built on the cluster attitude include the"
             " mount errors and the declared tracker time-tag and slow-error priors"
@@ -369,6 +372,44 @@ def _systematics(run, cfg, specs, mounts, fused, t, model):
         ),
     }
     return {"full": sys_, "args": args}, summary
+
+
+def _slow_error_terms(specs, mounts, fused, slow):
+    """The heads' declared periodic and field-of-view slow-error parts (None when no head declares
+    any) and the rest of each bound [rad], which keeps the exponential model (docs/formats.md)."""
+    from ...calibration.cluster_systematics import SlowErrorTerms
+
+    def col(key, unit):
+        return np.array([float(getattr(h, key, 0.0)) for h in specs]) * unit
+
+    per, fov = col("slow_error_periodic_sigma_arcsec", ARCSEC), col("slow_error_fov_sigma_arcsec", ARCSEC)
+    if not (np.any(per > 0) or np.any(fov > 0)):
+        return None, slow
+    rest = np.sqrt(np.clip(slow**2 - per**2 - fov**2, 0.0, None))
+    rest = np.where(rest > 1e-6 * slow, rest, 0.0)  # a bound split in full (to rounding) has no rest
+    bore = None
+    if np.any(fov > 0):  # each head's boresight on the sky, from the fused attitude and its mount
+        C_AI = dcm_from_quat(np.where(fused.valid[:, None], fused.q_AI, np.array([1.0, 0.0, 0.0, 0.0])))
+        a_A = dcm_from_quat(mounts.q_TA)[:, 0, :]  # boresights in A
+        bore = np.einsum("hj,njk->hnk", a_A, C_AI)
+        bore[:, ~fused.valid] = np.nan
+    terms = SlowErrorTerms(
+        per, col("slow_error_period_s", 1.0), fov, col("slow_error_fov_correlation_deg", DEG), bore
+    )
+    return terms, rest
+
+
+def _slow_split_summary(specs, terms, slow_exp):
+    """result.json ``cluster.systematics``: the declared spectral split of the slow errors, if any."""
+    if terms is None:
+        return {}
+    return {
+        "slow_error_periodic_sigma_arcsec": (np.asarray(terms.periodic_sigma) / ARCSEC).tolist(),
+        "slow_error_period_s": np.asarray(terms.period_s).tolist(),
+        "slow_error_fov_sigma_arcsec": (np.asarray(terms.fov_sigma) / ARCSEC).tolist(),
+        "slow_error_fov_correlation_deg": (np.asarray(terms.fov_correlation_rad) / DEG).tolist(),
+        "slow_error_exponential_sigma_arcsec": (np.asarray(slow_exp) / ARCSEC).tolist(),
+    }
 
 
 def _systematics_limited(sys_all, limited):
