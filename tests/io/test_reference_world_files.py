@@ -37,9 +37,18 @@ def runs(tmp_path_factory):
 def test_instrument_declares_the_bounds_and_old_files_read_as_zero(runs, tmp_path):
     *_, d = runs
     inst = read_instrument(d / "rich" / "instrument.toml")
-    for h in inst.star_trackers:
+    truth = json.loads((d / "rich" / "truth.json").read_text())["star_trackers"]["slow_errors"]
+    for h, t in zip(inst.star_trackers, truth, strict=True):
         assert h.slow_error_sigma_arcsec == pytest.approx(np.hypot(1.5 / np.sqrt(2.0), 1.0))
         assert h.time_tag_sigma_ms == pytest.approx(np.hypot(0.2, 1.0))
+        # the spec sheet's split of the bound: the thermal term at its period, the field-of-view term
+        # over its correlation length (the scenario's values, as truth.json records them)
+        assert h.slow_error_periodic_sigma_arcsec == pytest.approx(1.5 / np.sqrt(2.0))
+        assert h.slow_error_period_s == t["thermal"]["period_s"]
+        assert (h.slow_error_fov_sigma_arcsec, h.slow_error_fov_correlation_deg) == (
+            1.0,
+            t["fov"]["correlation_deg"],
+        )
     assert inst.cluster.time_tag_common_sigma_ms == 1.0
     # a file without the keys (as written before them, and as written when they are 0) reads 0
     text = (d / "plain" / "instrument.toml").read_text()
@@ -118,18 +127,15 @@ def test_instrument_may_split_the_slow_error_bound_by_spectrum(runs, tmp_path):
     from boresight.errors import ParseError
 
     *_, d = runs
-    text = (d / "rich" / "instrument.toml").read_text()
-    split = (
-        "slow_error_periodic_sigma_arcsec = 1.0606601717798212\nslow_error_period_s = 5653.0\n"
-        "slow_error_fov_sigma_arcsec = 1.0\nslow_error_fov_correlation_deg = 10.0\n"
+    # the file as a user without the split would write it: the bound alone
+    text = "".join(
+        ln
+        for ln in (d / "rich" / "instrument.toml").read_text().splitlines(keepends=True)
+        if not ln.startswith(("slow_error_period", "slow_error_fov"))
     )
     f = tmp_path / "instrument.toml"
-    f.write_text(text.replace("\nslow_error_sigma_arcsec", "\n" + split + "slow_error_sigma_arcsec"))
-    inst = read_instrument(f)
-    for h in inst.star_trackers:
-        assert (h.slow_error_period_s, h.slow_error_fov_correlation_deg) == (5653.0, 10.0)
-        assert h.slow_error_periodic_sigma_arcsec == pytest.approx(1.5 / np.sqrt(2.0))
-    assert read_instrument(d / "rich" / "instrument.toml").star_trackers[0].slow_error_period_s == 0.0
+    f.write_text(text)
+    assert read_instrument(f).star_trackers[0].slow_error_period_s == 0.0
     # a part without its scale, or parts beyond the bound, are refused
     f.write_text(
         text.replace(

@@ -153,10 +153,11 @@ def instrument_toml(result):
 
 def _head_specs(sc, head):
     """The spec-sheet bounds of a head, written only where non-zero (absent = 0, docs/formats.md)."""
-    from ..simulation.tracker_realism import declared_tracker_specs
+    from ..simulation.tracker_realism import declared_slow_error_parts, declared_tracker_specs
 
     slow, tt = declared_tracker_specs(sc.noise, sc.star_trackers, head.slow_error)
-    return [(k, v) for k, v in (("slow_error_sigma_arcsec", slow), ("time_tag_sigma_ms", tt)) if v]
+    parts = declared_slow_error_parts(head.slow_error) if head.slow_error is not None else []
+    return [(k, v) for k, v in (("slow_error_sigma_arcsec", slow), *parts, ("time_tag_sigma_ms", tt)) if v]
 
 
 def _q(q):

@@ -115,6 +115,31 @@ def declared_tracker_specs(noise, star_trackers, slow_error):
     return s, tt
 
 
+def declared_slow_error_parts(slow_error):
+    """The spectral parts of a head's slow-error bound that its spec sheet states (instrument.toml).
+
+    Returns ``[(key, value), ...]``: ``slow_error_periodic_sigma_arcsec`` (amplitude / √2 of the
+    largest axis) with ``slow_error_period_s`` for a single orbit-periodic (thermal) term, and
+    ``slow_error_fov_sigma_arcsec`` with ``slow_error_fov_correlation_deg`` for a single
+    field-of-view term. A spec sheet gives these apart (a thermal term at the orbit period, a
+    low-spatial-frequency error over the field); the estimator then propagates each with its own
+    spectrum instead of spreading the whole bound as one exponential process, which under-states a
+    head's mount error where the parts stay nearly constant over the scan (docs/accuracy.md). A
+    Gauss-Markov term, or several terms of one kind, stay in the rest of the bound.
+    """
+    terms = slow_error.terms if isinstance(slow_error, SlowErrorSum) else (slow_error,)
+    periodic = [x for x in terms if isinstance(x, PeriodicError)]
+    fov = [x for x in terms if isinstance(x, FieldOfViewError)]
+    out = []
+    if len(periodic) == 1:
+        out += [("slow_error_periodic_sigma_arcsec", slow_error_sigma_arcsec(periodic[0])),
+                ("slow_error_period_s", float(periodic[0].period_s))]  # fmt: skip
+    if len(fov) == 1:
+        out += [("slow_error_fov_sigma_arcsec", slow_error_sigma_arcsec(fov[0])),
+                ("slow_error_fov_correlation_deg", float(fov[0].correlation_deg))]  # fmt: skip
+    return out
+
+
 def slow_error_truth(samples):
     """Per head: the realised slow error over the simulated samples (truth.json ``slow_error``).
 
