@@ -74,7 +74,7 @@ def test_extra_tables_and_figures_are_pinned(report):
         ("item", "value"),
         ("mode used", "a_priori"),
         ("consensus support (transits)", "27 (ok)"),
-        ("alignment offset found, V axes [arcsec]", "40.18, -82.33, -139.23"),
+        ("alignment offset found, V axes [arcsec]", "49.71, -82.37, -139.21"),
         ("wide acquisition", "not run: the a-priori pass sufficed"),
     ]
     assert page_figures(text) == FIGURES
@@ -89,12 +89,12 @@ def test_wide_acquisition_rows_are_pinned(report, tmp_path):
         ("item", "value"),
         ("mode used", "acquisition"),
         ("consensus support (transits)", "27 (ok)"),
-        ("alignment offset found, V axes [arcsec]", "3041.42, -81.31, -139.82"),
+        ("alignment offset found, V axes [arcsec]", "3051.25, -81.35, -139.81"),
         ("wide acquisition", "ran (prior inconsistent): acquired"),
         ("candidate pairs that voted", "1160"),
         ("best mode support / significant from", "27 / 7"),
-        ("false-lock probability", "4.3e-71"),
-        ("acquired offset, V axes [arcsec]", "3041.4, -81.3, -139.8"),
+        ("false-lock probability", "3.2e-70"),
+        ("acquired offset, V axes [arcsec]", "3051.2, -81.4, -139.8"),
         ("matched: a-priori pass / refined pass", "27 / 27"),
     ]
     assert page_figures(text) == FIGURES

@@ -162,9 +162,12 @@ def test_pipeline_solves_equal_the_dense_solves(stages, monkeypatch, side):
         assert np.linalg.norm(rotvec_from_quat(compose(a.q_VA, conj(b.q_VA)))) < 1e-10  # rad
         # gls+drift: the drift rows are central differences (drift.py), whose rounding at a
         # linearisation point 1e-12 rad away moves the covariance at 1e-9; the rest agree to rounding
+        # (relative to σ_i σ_j: an off-diagonal element 1e-4 of that scale need not agree to its own
+        # 1e-7, its correlation does)
         rtol = 1e-7 if key == "gls+drift" else 1e-11
-        np.testing.assert_allclose(a.cov, b.cov, rtol=rtol, atol=0)
-        np.testing.assert_allclose(a.cov_naive, b.cov_naive, rtol=rtol, atol=0)
+        for x, y in ((a.cov, b.cov), (a.cov_naive, b.cov_naive)):
+            sig = np.sqrt(np.diag(y))
+            np.testing.assert_array_less(np.abs(x - y), rtol * np.outer(sig, sig) + 1e-300)
         assert a.chi2 == pytest.approx(b.chi2, rel=rtol)
         assert a.iterations == b.iterations
         if b.cross_factors is not None:
