@@ -393,6 +393,37 @@ def test_iso_seconds_match_the_epoch_arithmetic_across_a_leap_second():
     assert bad.all()  # no leap second at the end of 2017; no 30 February
 
 
+def test_tdb_labels_and_seconds_read_as_elapsed_tt_against_astropy(tmp_path, native):
+    """TDB labels over a year (TDB − TT swings by ±1.66 ms) read as the elapsed TT seconds astropy
+    gives; TDB seconds after a TDB epoch read as the native file; UT1 is refused as a clock scale."""
+    from astropy.time import Time, TimeDelta
+
+    run = Epoch.from_iso("2026-03-20T00:00:00Z", "UTC")
+    labels = np.array(["2026-03-20T00:10:00.5", "2026-06-21T12:00:00", "2026-09-22T00:00:00.000000001",
+                       "2027-01-03T06:30:00.25"])  # fmt: skip
+    t, bad = iso_seconds(labels, TimeReference(run, "TDB"))
+    origin = Time("2026-03-20T00:00:00", scale="utc").tt
+    want = [(Time(x, scale="tdb").tt - origin).to_value("s") for x in labels]
+    assert not bad.any()
+    np.testing.assert_allclose(t, want, rtol=0, atol=2e-9)
+    span = np.ptp(np.array(want) - np.array(iso_seconds(labels, TimeReference(run, "TT"))[0]))
+    assert span > 1e-3  # the periodic term is there to be taken off
+    path, tt, trk, q, flags = native
+    inst = read_instrument(INST)
+    ref = read_star_trackers(path, instrument=inst)
+    e_tdb = "2026-03-19T22:00:00"  # two hours before the run epoch, in TDB
+    t_file = (Time(EPOCH.iso(9).removesuffix("Z"), scale="utc") + TimeDelta(tt, format="sec")).tdb
+    cols = {"t": (t_file - Time(e_tdb, scale="tdb")).to_value("s"), "head": trk, "flags": flags}
+    cols.update({f"q{k}": q[:, k] for k in range(4)})
+    _write_foreign(tmp_path / "st.csv", cols)
+    text = '[star_trackers]\nfile = "st.csv"\ntime = "seconds"\ntime_scale = "TDB"\nepoch = "{}"\n'
+    cmap = '[star_trackers.columns]\nt_s = "t"\ntracker = "head"\nquaternion = ["q0", "q1", "q2", "q3"]\n'
+    m = _map(tmp_path, text.format(e_tdb) + cmap)
+    _same_heads(ref, read_star_trackers_mapped(m.star_trackers, inst), time_tol=5e-9)
+    with pytest.raises(ParseError, match="UT1 is the Earth's rotation"):
+        _map(tmp_path, text.format(e_tdb).replace('"TDB"', '"UT1"') + cmap)
+
+
 @pytest.mark.parametrize("strict", [True, False])
 def test_fuzz_mapped_file_only_parse_error_or_success(tmp_path, native, strict):
     """Seeded mutations of a mapped ISO/scalar-last file: a ParseError naming it, or a read whose

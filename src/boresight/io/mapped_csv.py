@@ -31,10 +31,12 @@ Times
 converted without a Python loop: the label's day number and second of day, exact to the nanosecond
 in integers, minus the run epoch's label in the same scale; in UTC the TAI − UTC difference of each
 day (``erfa.dat``) is added so that the result is elapsed SI seconds across a leap second, and
-``23:59:60.x`` is read on a leap-second day only. GPS labels are TAI labels minus 19 s. A date-time
-with fields out of range (month 13, 24:00, a leap second on another day) is a record-level defect
-(``bad_time``). Seconds after a file epoch are shifted by ``file epoch − run epoch`` (elapsed SI
-seconds rounded to the nanosecond, as for the orbit tables: docs/formats.md).
+``23:59:60.x`` is read on a leap-second day only. GPS labels are TAI labels minus 19 s. TDB labels
+and seconds have the periodic TDB − TT (``erfa.dtdb`` at the geocentre, < 2 ms) of each record
+taken off, relative to that of the run epoch (or the file epoch): elapsed TT seconds, as the run's.
+A date-time with fields out of range (month 13, 24:00, a leap second on another day) is a
+record-level defect (``bad_time``). Seconds after a file epoch are shifted by ``file epoch − run
+epoch`` (elapsed SI seconds rounded to the nanosecond, as for the orbit tables: docs/formats.md).
 """
 
 import pathlib
@@ -73,11 +75,12 @@ class TimeReference:
     run_epoch : Epoch
         The run's epoch (``instrument.toml``).
     scale : str
-        The file's scale: UTC, TAI, TT or GPS.
+        The file's scale: UTC, TAI, TT, GPS or TDB.
     """
 
     def __init__(self, run_epoch, scale):
         self.scale = scale
+        self.dtdb = _dtdb_of(run_epoch.to("TDB")) if scale == "TDB" else 0.0
         if scale == "GPS":
             label = (run_epoch.to("TAI") + GPS_MINUS_TAI_S).iso(9)
         else:
@@ -89,6 +92,17 @@ class TimeReference:
         self.label = label
         self.day, self.sec, self.ns = int(day[0]), int(sec[0]), int(ns[0])
         self.dat = float(_dat(day)[0]) if scale == "UTC" else 0.0
+
+
+def _dtdb(jd1, jd2):
+    """TDB − TT [s] at the geocentre (``erfa.dtdb``; TDB as its argument, which it takes for TT: the
+    difference is 1e-16 s)."""
+    return erfa.dtdb(jd1, jd2, 0.0, 0.0, 0.0, 0.0)
+
+
+def _dtdb_of(epoch):
+    """TDB − TT [s] at an :class:`~boresight.frames.time.Epoch`."""
+    return float(_dtdb(epoch.jd1, epoch.jd2))
 
 
 def _jdn(y, mo, d):
@@ -184,6 +198,8 @@ def iso_seconds(text, ref):
         leap = dat - ref.dat
     whole = (day - ref.day) * 86400 + (sec - ref.sec)
     t = (whole + leap) + (ns - ref.ns) * 1e-9
+    if ref.scale == "TDB":  # elapsed TT: TDB labels run ahead of TT by the periodic TDB − TT (< 2 ms)
+        t = t - (_dtdb(day - 0.5, (sec + ns * 1e-9) / 86400.0) - ref.dtdb)
     return np.where(bad, np.nan, t), bad
 
 
@@ -458,6 +474,9 @@ def mapped_time(smap, tab, run_epoch):
     if smap.time == "iso":
         conv.append("time_from_iso")
     else:
+        if smap.time_scale == "TDB":  # TDB seconds from the file epoch E, as elapsed TT seconds
+            e = file_epoch(smap.epoch, "TDB") if smap.epoch else run_epoch.to("TDB")
+            t -= _dtdb(e.jd1, e.jd2 + t / 86400.0) - _dtdb_of(e)
         shift = seconds_shift(run_epoch, smap.epoch, smap.time_scale)
         if shift != 0.0:
             t += shift  # in place: the table's own column

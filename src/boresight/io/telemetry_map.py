@@ -12,7 +12,7 @@ Layout::
     format = "boresight-telemetry-map"
     format_version = 1
     time = "iso"              # defaults of both streams: "iso" or "seconds"
-    time_scale = "GPS"        # UTC, TAI, TT, GPS (GPS = TAI - 19 s)
+    time_scale = "GPS"        # UTC, TAI, TT, GPS (GPS = TAI - 19 s) or TDB
     epoch = "..."             # for time = "seconds": the origin of the file's seconds, in time_scale
 
     [star_trackers]
@@ -56,7 +56,7 @@ __all__ = [
 MAP_FILE = "telemetry.toml"
 """The mapping file's name in a run directory (read when present)."""
 MAP_FORMAT = "boresight-telemetry-map"
-MAP_TIME_SCALES = ("UTC", "TAI", "TT", "GPS")
+MAP_TIME_SCALES = ("UTC", "TAI", "TT", "GPS", "TDB")
 """Time scales of a mapped file (GPS = TAI − 19 s, a uniform scale like TAI)."""
 GPS_MINUS_TAI_S = -19.0
 
@@ -198,6 +198,9 @@ def _stream_time(path, table, defaults, where):
     """The time form, time scale and epoch of a stream (its own keys over the mapping's defaults)."""
     tdef = {**defaults, **{k: table[k] for k in _TIME_KEYS if k in table}}
     time = _choice(path, tdef, "time", ("iso", "seconds"), "seconds", where)
+    if tdef.get("time_scale") == "UT1":  # a scale of the Earth's rotation, not of any on-board clock
+        why = "UT1 is the Earth's rotation, not a clock that tags telemetry"
+        raise _err(path, f"{where}time_scale", f"{why}: give the clock's scale (UTC, TAI, TT, GPS or TDB)")
     scale = _choice(path, tdef, "time_scale", MAP_TIME_SCALES, "UTC", where)
     epoch = _string(path, tdef, "epoch", where)
     if time == "iso" and epoch is not None:
