@@ -87,7 +87,7 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--summarize")
     ap.add_argument("--calibration-window", type=int, help="[cluster] smoother_window of the calibration")
-    ap.add_argument("--pass-window", type=int, help="reconstruct --smoother-window (default: calibration's)")
+    ap.add_argument("--pass-window", type=int, help="reconstruct --smoother-window (default: reconstruct's own, 121)")
     a = ap.parse_args()
     if a.summarize:
         return summarize(pathlib.Path(a.summarize))
