@@ -156,7 +156,7 @@ def _head_specs(sc, head):
     from ..simulation.tracker_realism import declared_slow_error_parts, declared_tracker_specs
 
     slow, tt = declared_tracker_specs(sc.noise, sc.star_trackers, head.slow_error)
-    parts = declared_slow_error_parts(head.slow_error) if head.slow_error is not None else []
+    parts = declared_slow_error_parts(head.slow_error)
     return [(k, v) for k, v in (("slow_error_sigma_arcsec", slow), *parts, ("time_tag_sigma_ms", tt)) if v]
 
 

@@ -125,7 +125,8 @@ def declared_slow_error_parts(slow_error):
     low-spatial-frequency error over the field); the estimator then propagates each with its own
     spectrum instead of spreading the whole bound as one exponential process, which under-states a
     head's mount error where the parts stay nearly constant over the scan (docs/accuracy.md). A
-    Gauss-Markov term, or several terms of one kind, stay in the rest of the bound.
+    Gauss-Markov term, or several terms of one kind, stay in the rest of the bound; ``None`` has no
+    parts.
     """
     terms = slow_error.terms if isinstance(slow_error, SlowErrorSum) else (slow_error,)
     periodic = [x for x in terms if isinstance(x, PeriodicError)]

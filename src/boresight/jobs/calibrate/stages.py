@@ -366,7 +366,7 @@ def _systematics(run, cfg, specs, mounts, fused, t, model):
         "time_tag_common_sigma_ms": common / ms,
         "slow_error_sigma_arcsec": (slow / ARCSEC).tolist(),
         "slow_error_correlation_s": cfg.slow_error_correlation_s,
-        **_slow_split_summary(specs, terms, slow_exp),
+        **_slow_split_summary(terms, slow_exp),
         "note": (
             "the covariances of q_VA and of every product built on the cluster attitude include the"
             " mount errors and the declared tracker time-tag and slow-error priors"
@@ -402,7 +402,7 @@ def _slow_error_terms(specs, mounts, fused, slow):
     return terms, rest
 
 
-def _slow_split_summary(specs, terms, slow_exp):
+def _slow_split_summary(terms, slow_exp):
     """result.json ``cluster.systematics``: the declared spectral split of the slow errors, if any."""
     if terms is None:
         return {}
