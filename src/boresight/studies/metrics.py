@@ -278,7 +278,9 @@ def compute_synthetic(run, cfg, metrics, timer):
         raise InputError(f"only {len(tr)} transit(s) registered: the alignment needs at least 3")
     need = set(metrics)
     est = {}
-    errors = model.errors(tr.t_s[tr.usable])
+    # the cluster error model at the transits: only the alignment products and their bound use it
+    uses_errors = need & {"alignment", "alignment_positions", "alignment_windows", "q_SA", "counts"}
+    errors = model.errors(tr.t_s[tr.usable]) if uses_errors else None
 
     def windows_with(q_AI):
         return moving_windows(tr, q_AI, cfg.window_stars, max_gap_s=cfg.window_max_gap_s,
