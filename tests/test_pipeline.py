@@ -269,9 +269,10 @@ def test_reference_acceptance_in_the_richer_world(richer):
 @pytest.mark.slow
 def test_roll_with_drift_reaches_its_bound_in_the_richer_world(richer):
     """With the default cluster smoother of 50 s the tracker-derived rate is good enough for the
-    drift's roll information: σ/CRLB ≤ 1.25 on every axis (measured 1.07 / 1.02 / 1.01; with a 15-s
-    smoother and the slow errors declared as one exponential process the roll's was 1.38). The σ of
-    this setting holds over 200 seeds (docs/accuracy.md)."""
+    drift's roll information: σ/CRLB ≤ 1.25 on every axis (measured 1.15 / 1.02 / 1.01 with the
+    residual motion's smoothing error in Σ, 1.07 without it; with a 15-s smoother and the slow errors
+    declared as one exponential process the roll's was 1.38). The σ of this setting holds over 200
+    seeds (docs/accuracy.md)."""
     assert CalibrationConfig().smoother_window == 401
     ratio = _sigma_over_crlb(richer)
     print("richer world: direct q_VA σ/CRLB with the drift", ratio)

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from boresight.errors import ParseError
 from boresight.io.instrument_reader import read_instrument
 from boresight.io.run_writer import write_run
 from boresight.simulation import parse_scenario
@@ -61,7 +62,6 @@ def test_instrument_declares_the_bounds_and_old_files_read_as_zero(runs, tmp_pat
     bad = tmp_path / "instrument.toml"
     text = (d / "rich" / "instrument.toml").read_text()
     bad.write_text(text.replace("\ntime_tag_sigma_ms = 1.0", "\ntime_tag_sigma_ms = -1.0", 1))
-    from boresight.errors import ParseError
 
     with pytest.raises(ParseError, match="out of range") as exc:
         read_instrument(bad)
@@ -124,7 +124,6 @@ def test_catalog_stays_the_users_while_the_telescope_sees_the_moved_sky(runs):
 
 def test_instrument_may_split_the_slow_error_bound_by_spectrum(runs, tmp_path):
     """Optional per-head keys: the periodic and field-of-view parts of the bound, each with its scale."""
-    from boresight.errors import ParseError
 
     *_, d = runs
     # the file as a user without the split would write it: the bound alone
@@ -154,3 +153,25 @@ def test_instrument_may_split_the_slow_error_bound_by_spectrum(runs, tmp_path):
     with pytest.raises(ParseError, match="exceed the bound") as exc:
         read_instrument(f)
     assert exc.value.field == "star_trackers[0].slow_error_sigma_arcsec"
+
+
+def test_instrument_declares_the_residual_motion_spectrum(runs, tmp_path):
+    plain, _, d = runs
+    res = plain.world.scenario.scan.residual
+    scan = read_instrument(d / "plain" / "instrument.toml").scan
+    assert scan.residual_sigma_arcsec == max(res.noise_sigma_arcsec)
+    assert (scan.residual_corner_hz, scan.residual_exponent) == (res.noise_corner_hz, res.noise_exponent)
+    assert (scan.residual_f_min_hz, scan.residual_f_max_hz) == (res.noise_f_min_hz, res.noise_f_max_hz)
+    # without the keys (a file written before them) nothing is declared
+    text = (d / "plain" / "instrument.toml").read_text()
+    f = tmp_path / "instrument.toml"
+    f.write_text("".join(ln for ln in text.splitlines(keepends=True) if not ln.startswith("residual_")))
+    assert read_instrument(f).scan.residual_sigma_arcsec == 0.0
+    # an rms without its band, or a band upside down, is refused on its line
+    f.write_text(text.replace("residual_f_max_hz = ", "residual_f_max_hz = 0.0 # ", 1))
+    with pytest.raises(ParseError, match="needs residual_f_max_hz > 0") as exc:
+        read_instrument(f)
+    assert exc.value.field == "scan.residual_f_max_hz"
+    f.write_text(text.replace("residual_f_min_hz = ", "residual_f_min_hz = 5.0 # ", 1))
+    with pytest.raises(ParseError, match="residual_f_min_hz < residual_f_max_hz"):
+        read_instrument(f)

@@ -16,13 +16,16 @@ cross-scan, timing × image speed along scan). Projecting on an orthonormal tang
 
 Stacked over the scan, ``y = G δ + ε`` with
 
-    Σ = Cov(ε) = diag(σ_k² I₂) + M P Mᵀ + L Lᵀ,   M[(k,·), (j,·)] = h_j(t_k) G_k C_VA,
+    Σ = Cov(ε) = diag(σ_k² I₂) + M P Mᵀ + L Lᵀ + L_m L_mᵀ,   M[(k,·), (j,·)] = h_j(t_k) G_k C_VA,
     L[(k,·), ·] = G_k C_VA S_k                                                                 (A3)
 
 where P holds the raw cluster-sample covariances, h_j(t) the smoother's weights and S_k the
 systematic factors of the cluster attitude at t_k (mount errors, tracker time tags, slow head
 errors: :mod:`.cluster_systematics`). The white A term is correlated across all transits within a
-smoother window (~15 s); the systematic one across the whole scan.
+smoother window (~15-50 s); the systematic one across the whole scan. ``L_m`` is the smoothing
+error of a declared residual attitude motion (:mod:`.smoothing_error`), when one is declared;
+it is independent of the systematic factors, so it is kept apart from L (whose columns are the
+factors that the mounts share: :func:`systematic_rows`).
 
 Used by :mod:`.alignment` (the q_VA solves), :mod:`.ccd_roll` (the time-tag sensitivity) and
 :mod:`.crlb` (the bounds). :class:`TiltTwistSigmas` gives the 1σ summaries of a covariance of δ.
@@ -35,6 +38,7 @@ from ..attitude.error_angles import tilt_twist_sigma
 from ..attitude.kinematics import skew
 from ..errors import InputError
 from .attitude_errors import ClusterAttitudeModel
+from .smoothing_error import smoothing_error_factors
 from .structured_covariance import StructuredCovariance
 from .transits import MatchedTransits
 
@@ -42,6 +46,7 @@ __all__ = [
     "TiltTwistSigmas",
     "covariance_operator",
     "measurement_covariance",
+    "motion_rows",
     "systematic_rows",
     "tangent_model",
 ]
@@ -120,7 +125,8 @@ def measurement_covariance(G, sigma, C_VA, errors, *, drift=None, errors_e=None)
         if drift is not None:
             Js, Je = drift.J_s[:, None, :], drift.J_e[:, None, :]
             M = sp.vstack([M, errors.operator(Js) + errors_e.operator(Je)]).tocsr()
-        L = systematic_rows(G, C_VA, errors, drift=drift, errors_e=errors_e)
+        L = np.hstack([systematic_rows(G, C_VA, errors, drift=drift, errors_e=errors_e),
+                       motion_rows(G, C_VA, errors, drift=drift, errors_e=errors_e)])  # fmt: skip
         Sigma = (M @ errors.raw_cov() @ M.T).toarray() + L @ L.T
     Sigma[np.diag_indices(n)] += diag
     return Sigma
@@ -138,6 +144,33 @@ def systematic_rows(G, C_VA, errors, *, drift=None, errors_e=None):
         Js, Je = drift.J_s[:, None, :], drift.J_e[:, None, :]
         L = np.vstack([L, errors.systematic_factors(Js) + errors_e.systematic_factors(Je)])
     return L
+
+
+def motion_rows(G, C_VA, errors, *, drift=None, errors_e=None):
+    """Factors (n × r_m) of the smoothing error of the declared residual motion, ``Σ ⊇ L_m L_mᵀ``.
+
+    The rows as in :func:`systematic_rows`; no columns (n × 0) when ``errors.motion`` is None.
+    Positions and drifts are factored together: they see the same motion.
+    """
+    GC = G @ C_VA
+    K = GC.shape[0]
+    n = 2 * K + (0 if drift is None else K)
+    if errors.motion is None:
+        return np.zeros((n, 0))
+    H2 = sp.kron(errors.H, np.ones((2, 1)), format="csr")  # the two tangent rows of each transit
+    tq2 = np.repeat(errors.t_query, 2)
+    F = GC.reshape(2 * K, 3)
+    terms = [(H2, tq2, F)]
+    if drift is not None:
+        pad = sp.csr_matrix((2 * K, errors.H.shape[1]))
+        zero_t, zero_F = np.zeros(2 * K), np.zeros((2 * K, 3))
+        terms = [
+            (sp.vstack([H2, errors.H]).tocsr(), np.concatenate([tq2, errors.t_query]),
+             np.vstack([F, drift.J_s])),
+            (sp.vstack([pad, errors_e.H]).tocsr(), np.concatenate([zero_t, errors_e.t_query]),
+             np.vstack([zero_F, drift.J_e])),
+        ]  # fmt: skip
+    return smoothing_error_factors(errors.t_samples, terms, errors.motion)
 
 
 def symmetrize(a):

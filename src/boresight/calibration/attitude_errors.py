@@ -44,6 +44,7 @@ from ..errors import DataRangeError, InputError
 from ..smoothing import AttitudeSmoother
 from ..smoothing.savgol import check_savgol_args
 from ..smoothing.segments import check_times, segment_slices
+from .smoothing_error import MotionSpectrum
 
 __all__ = ["ClusterAttitudeModel", "SmoothedAttitudeErrors", "local_hat", "savgol_hat_rows"]
 
@@ -154,12 +155,19 @@ class SmoothedAttitudeErrors:
     S : ndarray, shape (K, 3, r) or None
         Systematic factors at the queries, ``δa_sys(t_k) = S_k z``, z ~ N(0, I_r)
         (:mod:`.cluster_systematics`: mount errors, time tags, slow head errors); None: none.
+    t_samples : ndarray, shape (N,) or None
+        Raw sample times [s] (with ``motion``).
+    motion : MotionSpectrum or None
+        Declared residual attitude motion, whose smoothing error (:mod:`.smoothing_error`) the
+        measurement covariances add; None: not modelled.
     """
 
     t_query: np.ndarray
     H: sp.csr_matrix
     P: np.ndarray
     S: np.ndarray | None = None
+    t_samples: np.ndarray | None = None
+    motion: MotionSpectrum | None = None
 
     def raw_cov(self):
         """Sparse block-diagonal (3N × 3N) covariance of the raw sample errors (white part)."""
@@ -266,6 +274,7 @@ class ClusterAttitudeModel:
         self.systematics = None
         if systematics is not None:
             self._set_systematics(systematics)
+        self.motion = None  # declared residual motion (:meth:`with_motion`)
 
     def _set_systematics(self, systematics):
         D = np.asarray(systematics.D, dtype=np.float64)
@@ -273,11 +282,23 @@ class ClusterAttitudeModel:
             raise InputError(f"expected systematic factors of shape ({self.t.size}, 3, r), got {D.shape}")
         self.systematics = systematics
 
-    def with_systematics(self, systematics):
-        """A copy sharing the smoother, with the systematic factors of the raw samples attached."""
+    def _copy(self):
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
+        return new
+
+    def with_systematics(self, systematics):
+        """A copy sharing the smoother, with the systematic factors of the raw samples attached."""
+        new = self._copy()
         new._set_systematics(systematics)
+        return new
+
+    def with_motion(self, motion):
+        """A copy sharing the smoother, with the declared residual motion attached (None: none)."""
+        if motion is not None and not isinstance(motion, MotionSpectrum):
+            raise InputError(f"motion must be a MotionSpectrum, got {type(motion).__name__}")
+        new = self._copy()
+        new.motion = motion
         return new
 
     def q_AI(self, t):
@@ -292,4 +313,4 @@ class ClusterAttitudeModel:
         if self.systematics is not None and self.systematics.rank:
             D = self.systematics.D
             S = (H @ D.reshape(D.shape[0], -1)).reshape(tq.size, 3, -1)
-        return SmoothedAttitudeErrors(t_query=tq, H=H, P=self.P, S=S)
+        return SmoothedAttitudeErrors(t_query=tq, H=H, P=self.P, S=S, t_samples=self.t, motion=self.motion)

@@ -238,7 +238,7 @@ class StructuredCovariance:
     def from_model(cls, G, sigma, C_VA, errors, *, drift=None, errors_e=None, side=None):
         """Σ of Eq. (A3) (with ``drift``: positions then drifts), the same terms as the dense
         :func:`~.alignment_model.measurement_covariance`, which takes the same arguments."""
-        from .alignment_model import systematic_rows
+        from .alignment_model import motion_rows, systematic_rows
 
         GC = G @ C_VA
         d = np.repeat(np.asarray(sigma, dtype=np.float64) ** 2, 2)
@@ -252,7 +252,8 @@ class StructuredCovariance:
                 raise InputError("the drift rows need errors_e on the same raw samples as errors")
             Js, Je = drift.J_s[:, None, :], drift.J_e[:, None, :]
             M = sp.vstack([M, errors.operator(Js) + errors_e.operator(Je)]).tocsr()
-        L = systematic_rows(G, C_VA, errors, drift=drift, errors_e=errors_e)
+        L = np.hstack([systematic_rows(G, C_VA, errors, drift=drift, errors_e=errors_e),
+                       motion_rows(G, C_VA, errors, drift=drift, errors_e=errors_e)])  # fmt: skip
         return cls(d, M, errors.P, L, side=side)
 
     def _factor_white(self, side):

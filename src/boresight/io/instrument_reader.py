@@ -58,11 +58,22 @@ def _spec(kind, lo=-_INF, hi=_INF, *, lo_open=False):
 
 @dataclass(frozen=True)
 class ScanSpec:
-    """The commanded scan: body axis (``b1``..``b3``, optional sign), rate [deg/s], duration [s]."""
+    """The commanded scan: body axis (``b1``..``b3``, optional sign), rate [deg/s], duration [s].
+
+    Optionally the attitude-control specification of the residual motion on it (``docs/formats.md``):
+    band rms per axis ``residual_sigma_arcsec`` of a low-pass PSD ``∝ 1 / (1 + (f / corner)^n)``
+    (``residual_corner_hz``, ``residual_exponent``) on ``[residual_f_min_hz, residual_f_max_hz]``.
+    Default 0: not declared, and the smoothing error it causes is not in the covariances.
+    """
 
     axis: str
     rate_deg_s: float
     duration_s: float
+    residual_sigma_arcsec: float = 0.0
+    residual_corner_hz: float = 0.0
+    residual_exponent: float = 0.0
+    residual_f_min_hz: float = 0.0
+    residual_f_max_hz: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -184,6 +195,11 @@ _SCHEMA = {
         "axis": _spec("axis"),
         "rate_deg_s": _spec("float", -10.0, 10.0),
         "duration_s": _spec("float", 0.0, 1e7, lo_open=True),
+        "residual_sigma_arcsec": _spec("float", 0.0, 3600.0),
+        "residual_corner_hz": _spec("float", 0.0, 100.0),
+        "residual_exponent": _spec("float", 0.0, 10.0),
+        "residual_f_min_hz": _spec("float", 0.0, 100.0),
+        "residual_f_max_hz": _spec("float", 0.0, 100.0),
     },
     CoverSpec: {"open_s": _spec("intervals", -1e7, 1e7)},
     TelescopeNoiseSpec: {
@@ -419,6 +435,21 @@ def _check_slow_split(ctx, i, h):
         )
 
 
+def _check_residual_spec(ctx, scan):
+    """A declared residual-motion spectrum needs its shape and a band."""
+    if scan.residual_sigma_arcsec == 0.0:
+        return
+    for key in ("residual_corner_hz", "residual_f_max_hz"):
+        if not getattr(scan, key) > 0.0:
+            raise ctx.error(f"scan.{key}", f"residual_sigma_arcsec > 0 needs {key} > 0")
+    if not 0.0 < scan.residual_f_min_hz < scan.residual_f_max_hz:
+        raise ctx.error(
+            "scan.residual_f_min_hz",
+            f"need 0 < residual_f_min_hz < residual_f_max_hz, got {scan.residual_f_min_hz:g}"
+            f" and {scan.residual_f_max_hz:g} Hz",
+        )
+
+
 def read_instrument(path):
     """Read and validate ``instrument.toml`` (rules: module docstring).
 
@@ -466,6 +497,7 @@ def read_instrument(path):
         raise ctx.error("star_trackers", "expected one [[star_trackers]] table per head")
     heads = tuple(_build(ctx, HeadSpec, h, f"star_trackers[{i}]") for i, h in enumerate(heads_raw))
     scan, cover, cluster = parts["scan"], parts["cover"], parts["cluster"]
+    _check_residual_spec(ctx, scan)
     for a, b in cover.open_s:
         if a < 0.0 or b > scan.duration_s:
             raise ctx.error(

@@ -57,6 +57,22 @@ def _toml_table(name, items, array=False):
     return out
 
 
+def _residual_spec(residual):
+    """The attitude-control spec of the residual motion, as a spec sheet states it: the coloured
+    noise's band rms (the largest axis) and PSD shape. The world's deterministic oscillations are not
+    declared (the estimator meets them as they are)."""
+    sigma = max(residual.noise_sigma_arcsec)
+    if sigma == 0.0:
+        return []
+    return [
+        ("residual_sigma_arcsec", float(sigma)),
+        ("residual_corner_hz", residual.noise_corner_hz),
+        ("residual_exponent", residual.noise_exponent),
+        ("residual_f_min_hz", residual.noise_f_min_hz),
+        ("residual_f_max_hz", residual.noise_f_max_hz),
+    ]
+
+
 def instrument_toml(result):
     """Text of ``instrument.toml``: what the ground knows (nominal geometry, noise specs), no truth."""
     w = result.world
@@ -75,8 +91,9 @@ def instrument_toml(result):
     ]
     out += _toml_table(
         "scan",
-        [("axis", sc.scan.axis), ("rate_deg_s", sc.scan.rate_deg_s), ("duration_s", sc.scan.duration_s)],
-    )
+        [("axis", sc.scan.axis), ("rate_deg_s", sc.scan.rate_deg_s), ("duration_s", sc.scan.duration_s),
+         *_residual_spec(sc.scan.residual)],
+    )  # fmt: skip
     out += ["", "[cover]", f"open_s = {toml_value([list(x) for x in sc.cover.open_s])}", ""]
     out += _toml_table(
         "telescope",

@@ -218,13 +218,53 @@ def _smoothed_models(run, cfg, specs, mounts, fused, limited, t, keep):
     # the factors need the full model's rate, so the model is built first and given them after
     sys_all, sys_summary = _systematics(run, cfg, specs, mounts, fused, t, model)
     systematics = _at(sys_all["full"], keep)
-    model = model.with_systematics(systematics)
+    motion = declared_motion(run.instrument.scan)
+    sys_summary.update(_motion_summary(motion))
+    model = model.with_systematics(systematics).with_motion(motion)
     model_l = None
     if keep_l.any():
-        model_l = cluster_attitude_model(
-            t, limited.q_AI, limited.cov, keep_l, window=window, order=order, max_gap=gap
-        ).with_systematics(_at(_systematics_limited(sys_all, limited), keep_l))
+        model_l = (
+            cluster_attitude_model(
+                t, limited.q_AI, limited.cov, keep_l, window=window, order=order, max_gap=gap
+            )
+            .with_systematics(_at(_systematics_limited(sys_all, limited), keep_l))
+            .with_motion(motion)
+        )
     return model, model_l, systematics, sys_summary
+
+
+def declared_motion(scan):
+    """The instrument file's residual-motion spectrum (``[scan] residual_*``), or None if not declared."""
+    from ...calibration.smoothing_error import MotionSpectrum
+
+    if not getattr(scan, "residual_sigma_arcsec", 0.0) > 0.0:
+        return None
+    return MotionSpectrum(
+        scan.residual_sigma_arcsec * ARCSEC,
+        corner_hz=scan.residual_corner_hz,
+        exponent=scan.residual_exponent,
+        f_min_hz=scan.residual_f_min_hz,
+        f_max_hz=scan.residual_f_max_hz,
+    )
+
+
+def _motion_summary(motion):
+    """result.json ``cluster.systematics``: the residual motion whose smoothing error Σ carries."""
+    if motion is None:
+        return {
+            "residual_motion": None,
+            "residual_motion_note": "no residual-motion spectrum declared ([scan] residual_sigma_arcsec):"
+            " the smoother's error on the attitude motion is not in the covariances",
+        }
+    return {
+        "residual_motion": {
+            "sigma_arcsec": motion.sigma_rad / ARCSEC,
+            "corner_hz": motion.corner_hz,
+            "exponent": motion.exponent,
+            "f_min_hz": motion.f_min_hz,
+            "f_max_hz": motion.f_max_hz,
+        }
+    }
 
 
 def _median_sigma(cov, valid):
