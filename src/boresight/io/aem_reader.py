@@ -32,9 +32,10 @@ import warnings
 
 import numpy as np
 
-from .._lexing import parse_number, read_lines
+from .._lexing import FileLines, parse_number
 from ..errors import DataRepairWarning, InputError, ParseError
-from ._kvn import KVN_LINE, NORM_KEEP, NORM_MAX, STRUCT, STRUCT_LINE, TEXT, store_keyword
+from ._kvn import NORM_KEEP, NORM_MAX, STRUCT, STRUCT_LINE, store_keyword
+from ._kvn_stream import KvnLines, kvn_items
 from .aem_message import (
     AEM_HEADER_KEYS,
     AEM_MAX_ANGVEL_DEG_S,
@@ -95,47 +96,100 @@ _META_REQUIRED = {
 }
 
 
+_UNSET = object()
+_CHUNK = 1024  # data lines converted to arrays at a time: the Python objects held stay this few
+
+
 class _Reader:
-    def __init__(self, path, items, n_lines):
-        self.path, self.items, self.n_lines, self.i = path, items, n_lines, 0
+    """The KVN items of the streamed file, one looked ahead (no line kept: docs/reliability.md §29)."""
+
+    def __init__(self, path):
+        self.path = path
+        self.lines = KvnLines(path, end_markers=("DATA_STOP",))
+        self._items = kvn_items(path, self.lines)
+        self._next = _UNSET
+        self.stream_failed = False  # the file's text is defective: that error is the answer
         self.data_lines = []  # per segment: the file line of each data line
+        self.repairs = []  # DataRepairWarning messages, given once the rest of the file is known sound
+
+    @property
+    def n_lines(self):
+        return self.lines.n_lines  # set once the items are exhausted, the only time it is asked
 
     def error(self, problem, line=None, field=None, text=None):
         return ParseError(problem, path=self.path, line=line, field=field, text=text)
 
     def peek(self):
-        return self.items[self.i] if self.i < len(self.items) else None
+        if self._next is _UNSET:
+            try:
+                self._next = next(self._items, None)
+            except ParseError:
+                self.stream_failed = True
+                raise
+        return self._next
+
+    def advance(self):
+        self._next = _UNSET
+
+    def drain(self):
+        """Read the rest of the file: a defect of its text ranks before a reader's error (as when the
+        whole file was checked first)."""
+        if not self.stream_failed:
+            for _ in self._items:
+                pass
 
     def end_error(self, expected):
         return self.error(f"file ends early: expected {expected}", self.n_lines or None, expected)
 
+    def line_text(self, k):
+        """The text of line ``k``, read back (for an error found after its line was passed)."""
+        return FileLines(self.path, [])[int(k) - 1]
 
-def _lex(path, lines):
-    """``(line, kind, keyword, value, raw)``: kind ``kv``, ``comment``, ``delim`` or ``data``."""
-    items = []
-    in_data = False
-    for k, raw in enumerate(lines, start=1):
-        ln = raw.strip()
-        if not ln:
-            continue
-        if not TEXT.match(ln.replace("\t", " ")):
-            raise ParseError("non-ASCII or control character (KVN is ASCII)", path=path, line=k, text=raw)
-        if ln == "COMMENT" or ln.startswith(("COMMENT ", "COMMENT\t")):
-            items.append((k, "comment", "COMMENT", ln[7:].strip(), raw))
-        elif ln in ("META_START", "META_STOP", "DATA_START", "DATA_STOP"):
-            in_data = ln == "DATA_START"
-            items.append((k, "delim", ln, None, raw))
-        elif in_data and "=" not in ln:
-            items.append((k, "data", None, ln, raw))
-        else:
-            m = KVN_LINE.match(ln)
-            if m is None:
-                what = "a data line, COMMENT or DATA_STOP" if in_data else "'KEYWORD = value' or COMMENT"
-                raise ParseError(f"expected {what}", path=path, line=k, text=raw)
-            if not m[2]:
-                raise ParseError("empty value", path=path, line=k, field=m[1], text=raw)
-            items.append((k, "kv", m[1], m[2], raw))
-    return items
+
+class _Rows:
+    """The data lines of a segment as arrays: file line, seconds, numbers.
+
+    Filled :data:`_CHUNK` rows at a time into arrays sized for the rows the rest of the file can
+    hold (its bytes over the bytes a data line has so far), grown by a quarter when short: memory
+    is that of the arrays, not of per-line Python objects (docs/reliability.md §29).
+    """
+
+    def __init__(self, n_values, lines):
+        self.n, self.prev = 0, None  # rows; (line, exact Decimal seconds) of the last one
+        self._lines, self._nbytes, self._rows = lines, 0, ([], [], [])
+        self._arrays = [np.empty(0, np.int64), np.empty(0), np.empty((0, n_values))]
+
+    def add(self, k, t, vals, raw):
+        for part, x in zip(self._rows, (k, float(t), vals), strict=True):
+            part.append(x)
+        self.n, self.prev, self._nbytes = self.n + 1, (k, t), self._nbytes + len(raw) + 1
+        if len(self._rows[0]) == _CHUNK:
+            self._flush()
+
+    def _flush(self, last=False):
+        m = len(self._rows[0])
+        a = self.n - m
+        have = self._arrays[0].shape[0]
+        if self.n > have:
+            rest = max(self._lines.size - self._lines.offset, 0)
+            rows_left = rest * self.n / self._nbytes  # the rest of the file, at this segment's line size
+            cap = self.n if last else max(int(self.n + 1.02 * rows_left) + 16, int(1.25 * have))
+            for i, old in enumerate(self._arrays):
+                self._arrays[i] = np.empty((cap, *old.shape[1:]), old.dtype)
+                self._arrays[i][:a] = old[:a]
+                del old  # freed before the next array is allocated
+        for arr, part in zip(self._arrays, self._rows, strict=True):
+            arr[a : self.n] = part
+            part.clear()
+
+    def arrays(self):
+        """``(line, t, vals)``: int64 (n,), float64 (n,), float64 (n, values a line); handed over."""
+        self._flush(last=True)
+        line, t, vals = (arr[: self.n] for arr in self._arrays)
+        self._arrays = None
+        if line.base is not None and line.base.shape[0] > self.n:  # kept by the caller: no slack
+            line = line.copy()
+        return line, t, vals
 
 
 def read_aem(path):
@@ -165,16 +219,27 @@ def read_aem_with_lines(path):
     (:func:`boresight.io.star_tracker_reader.read_star_trackers_mapped`).
     """
     path = pathlib.Path(path)
-    lines = read_lines(path, end_markers=("DATA_STOP",))
-    rd = _Reader(path, _lex(path, lines), len(lines))
-    if not rd.items:
-        raise rd.error("empty file: expected 'CCSDS_AEM_VERS = 2.0' (or 1.0) on the first line", None)
-    version, header = _read_header(rd)
-    segments = []
-    while rd.peek() is not None:
-        segments.append(_read_segment(rd, version))
-    if not segments:
-        raise rd.end_error("META_START")
+    rd = _Reader(path)
+    try:
+        if rd.peek() is None:
+            raise rd.error("empty file: expected 'CCSDS_AEM_VERS = 2.0' (or 1.0) on the first line", None)
+        first_line = rd.peek()[0]
+        version, header = _read_header(rd)
+        segments = []
+        while rd.peek() is not None:
+            segments.append(_read_segment(rd, version))
+        if not segments:
+            raise rd.end_error("META_START")
+    except ParseError as exc:
+        err = exc
+    else:
+        err = None
+    if err is not None:
+        if not rd.stream_failed:
+            rd.drain()  # raises a defect of the text further on, which ranks first
+            _warn_repairs(rd)  # those of the segments before the error, as they were met
+        raise err
+    _warn_repairs(rd)
     try:
         msg = AttitudeEphemerisMessage(
             creation_date=header["CREATION_DATE"][0],
@@ -186,18 +251,25 @@ def read_aem_with_lines(path):
             version=version,
         )
     except InputError as exc:  # checked above; kept as a net so that only ParseError leaves
-        raise rd.error(str(exc), rd.items[0][0]) from None
+        raise rd.error(str(exc), first_line) from None
     return msg, tuple(rd.data_lines)
 
 
+def _warn_repairs(rd):
+    # stacklevel 3: the caller of read_aem_with_lines (read_aem, or a reader), as when they were given
+    # while the segment was built
+    for message in rd.repairs:
+        warnings.warn(message, DataRepairWarning, stacklevel=3)
+
+
 def _read_header(rd):
-    k, kind, key, value, raw = rd.items[0]
+    k, kind, key, value, raw = rd.peek()
     if key not in ("CCSDS_AEM_VERS",):
         raise rd.error("the first keyword must be CCSDS_AEM_VERS", k, key, raw)
     if value not in AEM_HEADER_KEYS:
         raise rd.error("unsupported AEM version (this reader reads 1.0 and 2.0)", k, key, raw)
     version = value
-    rd.i = 1
+    rd.advance()
     seen = {"_comments": []}
     while rd.peek() is not None and rd.peek()[2] != "META_START":
         k, kind, key, value, raw = rd.peek()
@@ -211,7 +283,7 @@ def _read_header(rd):
             raise rd.error(
                 f"not an AEM {version} header keyword (known: {AEM_HEADER_KEYS[version]})", k, key, raw
             )
-        rd.i += 1
+        rd.advance()
     at = rd.peek()[0] if rd.peek() else rd.n_lines
     for key in ("CREATION_DATE", "ORIGINATOR"):
         if key not in seen:
@@ -231,7 +303,7 @@ def _expect(rd, delim):
     k, _, key, _, raw = it
     if key != delim:
         raise rd.error(f"expected {delim}", k, key or "data line", raw)
-    rd.i += 1
+    rd.advance()
     return k
 
 
@@ -243,7 +315,7 @@ def _read_segment(rd, version):
         if it is None:
             raise rd.end_error("META_STOP")
         k, kind, key, value, raw = it
-        rd.i += 1
+        rd.advance()
         if key == "META_STOP":
             break
         if kind == "comment":
@@ -378,17 +450,17 @@ def _read_data(rd, meta):
     _expect(rd, "DATA_START")
     n = _N_VALUES[meta["type"]]
     names = _value_names(meta)
-    comments, rows = [], []
+    comments, rows = [], _Rows(n, rd.lines)
     while True:
         it = rd.peek()
         if it is None:
             raise rd.end_error("DATA_STOP")
         k, kind, key, value, raw = it
-        rd.i += 1
+        rd.advance()
         if key == "DATA_STOP":
             break
         if kind == "comment":
-            if rows:
+            if rows.n:
                 raise rd.error("data COMMENT lines must come right after DATA_START", k, key, raw)
             comments.append(value)
             continue
@@ -403,12 +475,12 @@ def _read_data(rd, meta):
         except ValueError as exc:
             raise rd.error(str(exc), k, "epoch", raw) from None
         vals = [_value(rd, tok, name, k, raw) for tok, name in zip(toks[1:], names, strict=True)]
-        if rows and not t > rows[-1][1]:
-            what = "repeats" if t == rows[-1][1] else "is earlier than"
-            problem = f"epoch {what} the previous data line (line {rows[-1][0]}); epochs must increase"
+        if rows.n and not t > rows.prev[1]:  # exact Decimal seconds
+            what = "repeats" if t == rows.prev[1] else "is earlier than"
+            problem = f"epoch {what} the previous data line (line {rows.prev[0]}); epochs must increase"
             raise rd.error(problem, k, "epoch", raw)
-        rows.append((k, t, vals, raw))
-    if not rows:
+        rows.add(k, t, vals, raw)
+    if not rows.n:
         raise rd.error("no data lines between DATA_START and DATA_STOP", k, "DATA_STOP")
     return comments, rows
 
@@ -435,9 +507,8 @@ def _value(rd, tok, name, k, raw):
 
 
 def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
-    rd.data_lines.append(np.array([r[0] for r in rows], dtype=np.int64))
-    vals = np.array([r[2] for r in rows], dtype=np.float64)
-    t = np.array([float(r[1]) for r in rows])
+    line_no, t, vals = rows.arrays()
+    rd.data_lines.append(line_no)
     first = meta["first"]
 
     def quat(block):  # -> scalar first
@@ -447,14 +518,12 @@ def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
     dev = np.abs(np.linalg.norm(q, axis=1) - 1.0)
     if np.any(dev > NORM_MAX):
         j = int(np.argmax(dev > NORM_MAX))
-        k, raw = rows[j][0], rows[j][3]
-        raise rd.error(f"quaternion norm off 1 by {dev[j]:.3g} (> {NORM_MAX})", k, "QC", raw)
+        k = int(line_no[j])
+        raise rd.error(f"quaternion norm off 1 by {dev[j]:.3g} (> {NORM_MAX})", k, "QC", rd.line_text(k))
     if np.any(dev > NORM_KEEP):
-        warnings.warn(
+        rd.repairs.append(
             f"{rd.path}:{start_line}: {int(np.sum(dev > NORM_KEEP))} quaternion(s) renormalised"
-            f" (norm off 1 by up to {dev.max():.3g})",
-            DataRepairWarning,
-            stacklevel=4,
+            f" (norm off 1 by up to {dev.max():.3g})"
         )
         fix = dev > NORM_KEEP
         q[fix] /= np.linalg.norm(q[fix], axis=1, keepdims=True)
@@ -466,6 +535,7 @@ def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
         kw["angvel_deg_s"] = vals[:, 4:7]
         kw["angvel_frame"] = meta["rate_frame"]
         att = "QUATERNION/ANGVEL"
+    del vals  # a QUATERNION segment's numbers are now all in q: freed before AemSegment copies
     a, b = seen["REF_FRAME_A"][0], seen["REF_FRAME_B"][0]
     if meta["swap"]:
         a, b = b, a
