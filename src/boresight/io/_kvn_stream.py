@@ -68,12 +68,12 @@ class KvnLines:
     iteration has ended. ``end_markers``: as for :func:`boresight._lexing.read_text_lines`.
     """
 
-    def __init__(self, path, *, end_markers=(), max_bytes=MAX_EPHEMERIS_BYTES, block_bytes=_BLOCK_BYTES):
+    def __init__(self, path, *, end_markers=(), max_bytes=MAX_EPHEMERIS_BYTES):
         self.path = pathlib.Path(path)
         self.end_markers = tuple(end_markers)
         self.n_lines = None
         self.size = self.offset = 0  # file size; offset of the lines being read (a reader's estimates)
-        self._max, self._block, self._bom, self._read = max_bytes, block_bytes, 0, 0
+        self._max, self._block, self._bom, self._read = max_bytes, _BLOCK_BYTES, 0, 0
         self._it = self._lines()
 
     def __iter__(self):
