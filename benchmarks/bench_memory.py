@@ -3,7 +3,9 @@
 Generates ``star_trackers.csv`` and ``telescope_stars.csv`` of N records (10⁶; 10⁵ with
 ``--quick``) in the documented formats, reads each with its validating reader (``sort=True,
 dedupe=True``, as calibrate does) in a fresh process and reports the growth of its peak resident
-memory (``VmHWM``) during the read beyond the bytes of the reader's final arrays, per record.
+memory (``VmHWM``) during the read beyond the bytes of the reader's final arrays, per record; the
+same for a CCSDS AEM of one tracker head (``tracker.aem``, one QUATERNION segment at 16 Hz) read by
+``boresight.io.aem_reader.read_aem_with_lines`` (as a mapping's ``aem`` table is read).
 Target: ≤ 200 bytes per record. The ``ours`` column is the read time; the note holds the figures.
 Found by ``benchmarks/run.py`` like every ``bench_*.py`` (``python benchmarks/run.py memory``);
 alone: ``python benchmarks/bench_memory.py [--quick]``.
@@ -89,6 +91,52 @@ def write_telescope_stars(path, n):
             np.savetxt(fh, rows, fmt=["%.10f", "%d", "%.13f", "%.16f", "%.15f"], delimiter=",")
 
 
+def write_aem(path, n):
+    """A valid CCSDS AEM 2.0 of ``n`` records: one QUATERNION segment of a head at 16 Hz, a slow turn."""
+    import datetime
+
+    k = np.arange(n)
+    t = k / 16.0  # binary fractions: the epochs are exact with 4 decimals
+    ang = 1e-4 * t
+    sn, c = np.sin(ang / 2), np.cos(ang / 2)
+    q = np.column_stack([0.6 * sn, 0.8 * sn, 0 * sn, c])  # file order Q1 Q2 Q3 QC
+    day0 = datetime.date(2026, 3, 20)
+
+    def epoch(x):
+        d, s = divmod(float(x), 86400.0)
+        h, s = divmod(s, 3600.0)
+        m, s = divmod(s, 60.0)
+        return f"{day0 + datetime.timedelta(days=int(d))}T{int(h):02d}:{int(m):02d}:{s:07.4f}"
+
+    hdr = [
+        "CCSDS_AEM_VERS = 2.0",
+        "CREATION_DATE = 2026-03-20T00:00:00",
+        "ORIGINATOR = BENCH",
+        "",
+        "META_START",
+        "OBJECT_NAME = SAT",
+        "OBJECT_ID = 2026-001A",
+        "REF_FRAME_A = GCRF",
+        "REF_FRAME_B = STARTRACKER_1",
+        "TIME_SYSTEM = UTC",
+        f"START_TIME = {epoch(t[0])}",
+        f"STOP_TIME = {epoch(t[-1])}",
+        "ATTITUDE_TYPE = QUATERNION",
+        "META_STOP",
+        "",
+        "DATA_START",
+    ]
+    with open(path, "w") as fh:
+        fh.write("\n".join(hdr) + "\n")
+        for a in range(0, n, 100_000):
+            b = min(n, a + 100_000)
+            fh.writelines(
+                f"{epoch(x)} {r[0]!r} {r[1]!r} {r[2]!r} {r[3]!r}\n"
+                for x, r in zip(t[a:b], q[a:b].tolist(), strict=True)
+            )
+        fh.write("DATA_STOP\n")
+
+
 def _arrays_nbytes(obj, seen=None):
     """Bytes of the numpy arrays reachable from a reader's result (its final arrays)."""
     import dataclasses
@@ -119,14 +167,18 @@ def rss(field):
             return int(ln.split()[1]) * 1024
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
-reader = getattr(readers, sys.argv[1])
+if sys.argv[1] == "read_aem_with_lines":
+    from boresight.io.aem_reader import read_aem_with_lines as reader
+    kw = {}
+else:
+    reader, kw = getattr(readers, sys.argv[1]), {"sort": True, "dedupe": True}
 try:
     open("/proc/self/clear_refs", "w").write("5")  # reset the peak (VmHWM)
 except OSError:
     pass
 base = rss("VmRSS:")
 t0 = time.perf_counter()
-res = reader(sys.argv[2], sort=True, dedupe=True)
+res = reader(sys.argv[2], **kw)
 dt = time.perf_counter() - t0
 peak = rss("VmHWM:")
 print(json.dumps([peak - base, _arrays_nbytes(res), dt]))
@@ -160,6 +212,7 @@ def run(quick):
         for name, writer, reader in (
             ("star_trackers.csv", write_star_trackers, "read_star_trackers"),
             ("telescope_stars.csv", write_telescope_stars, "read_telescope_stars"),
+            ("tracker.aem", write_aem, "read_aem_with_lines"),
         ):
             p = pathlib.Path(d) / name
             writer(p, n)

@@ -193,7 +193,7 @@ def test_bad_utf8_is_one_parse_error_naming_line_and_byte(tmp_path, bad):
 def test_a_text_defect_further_on_ranks_before_an_earlier_reader_error(tmp_path, late, needle):
     # the header keyword is wrong on line 3; the defect of the text lies past the data
     data = _aem_text(40).replace("ORIGINATOR", "ORIGINATR").encode()
-    with pytest.raises(ParseError, match="not an AEM 2.0 header keyword"):
+    with pytest.raises(ParseError, match=r"not an AEM 2\.0 header keyword"):
         read_aem(_write(tmp_path, data))
     with pytest.raises(ParseError, match=needle) as ei:
         read_aem(_write(tmp_path, data + late))

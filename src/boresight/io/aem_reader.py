@@ -3,7 +3,9 @@
 :func:`read_aem` reads the files that :func:`~boresight.io.aem_message.write_aem` writes and other
 AEMs of quaternion segments into an :class:`~boresight.io.aem_message.AttitudeEphemerisMessage`. Any
 malformed or inconsistent input is one :class:`~boresight.errors.ParseError` naming the file, line
-and field (docs/reliability.md §23-24).
+and field (docs/reliability.md §23-24). The file is streamed in 1 MB blocks
+(:mod:`boresight.io._kvn_stream`) and each segment's data lines gathered into arrays: memory is
+bounded by the arrays returned, not by the file's text (docs/reliability.md §29).
 
 Reader rules
 ------------
@@ -131,6 +133,17 @@ class _Reader:
     def advance(self):
         self._next = _UNSET
 
+    def take(self):
+        """:meth:`peek` and :meth:`advance` in one call (once a data line: the hot path)."""
+        it, self._next = self._next, _UNSET
+        if it is _UNSET:
+            try:
+                it = next(self._items, None)
+            except ParseError:
+                self.stream_failed = True
+                raise
+        return it
+
     def drain(self):
         """Read the rest of the file: a defect of its text ranks before a reader's error (as when the
         whole file was checked first)."""
@@ -156,14 +169,18 @@ class _Rows:
 
     def __init__(self, n_values, lines):
         self.n, self.prev = 0, None  # rows; (line, exact Decimal seconds) of the last one
-        self._lines, self._nbytes, self._rows = lines, 0, ([], [], [])
+        self._lines, self._nbytes = lines, 0
+        self._k, self._t, self._v = self._rows = ([], [], [])
         self._arrays = [np.empty(0, np.int64), np.empty(0), np.empty((0, n_values))]
 
     def add(self, k, t, vals, raw):
-        for part, x in zip(self._rows, (k, float(t), vals), strict=True):
-            part.append(x)
-        self.n, self.prev, self._nbytes = self.n + 1, (k, t), self._nbytes + len(raw) + 1
-        if len(self._rows[0]) == _CHUNK:
+        self._k.append(k)
+        self._t.append(float(t))
+        self._v.append(vals)
+        self.n += 1
+        self.prev = (k, t)
+        self._nbytes += len(raw) + 1
+        if len(self._k) == _CHUNK:
             self._flush()
 
     def _flush(self, last=False):
@@ -452,11 +469,10 @@ def _read_data(rd, meta):
     names = _value_names(meta)
     comments, rows = [], _Rows(n, rd.lines)
     while True:
-        it = rd.peek()
+        it = rd.take()
         if it is None:
             raise rd.end_error("DATA_STOP")
         k, kind, key, value, raw = it
-        rd.advance()
         if key == "DATA_STOP":
             break
         if kind == "comment":
