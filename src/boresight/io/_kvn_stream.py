@@ -10,8 +10,8 @@ line of text is kept beyond the current block: memory is bounded by the block, n
 defect anywhere, then an unended last line, then the first line too long or holding a NUL or lone
 CR, then the first line that is not KVN (:func:`kvn_items`), then the reader's own errors. A stream
 meets them in file order instead; to give the same error for the same file, a defect is held while
-the rest of the file is scanned for one that ranks before it, and a reader that fails drains the
-items first (:meth:`KvnLines.drain`).
+the rest of the file is scanned for one that ranks before it, and a reader that fails reads the
+rest of the items first (``boresight.io.aem_reader``).
 """
 
 import pathlib
@@ -174,11 +174,6 @@ class KvnLines:
                 raise self._fail(_UNENDED, first, text)
         raise self._fail(held[1], held[0], held[2])
         yield  # pragma: no cover (makes this a generator)
-
-    def drain(self):
-        """Read the rest of the lines, raising the first defect found there (it ranks first)."""
-        for _ in self._it:
-            pass
 
 
 def kvn_items(path, lines):
