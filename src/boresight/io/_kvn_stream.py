@@ -140,6 +140,7 @@ class KvnLines:
             if not block:
                 break
             data += block
+            del block  # one copy of the block held, not two
         self.n_lines = first - 1
         if data:  # the last line has no line end
             text = self._decode(data, pos, first)

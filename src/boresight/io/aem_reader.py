@@ -531,6 +531,15 @@ def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
         return block.copy() if first else block[:, [3, 0, 1, 2]]
 
     q = quat(vals[:, :4])
+    kw = {}
+    att = meta["type"]
+    if att == "QUATERNION/DERIVATIVE":
+        kw["q_dot"] = quat(vals[:, 4:8])
+    elif att in ("QUATERNION/ANGVEL", "QUATERNION/RATE"):
+        kw["angvel_deg_s"] = vals[:, 4:7].copy()
+        kw["angvel_frame"] = meta["rate_frame"]
+        att = "QUATERNION/ANGVEL"
+    del vals  # all its numbers are now in q and kw: freed before the checks and AemSegment's copies
     dev = np.abs(np.linalg.norm(q, axis=1) - 1.0)
     if np.any(dev > NORM_MAX):
         j = int(np.argmax(dev > NORM_MAX))
@@ -543,15 +552,6 @@ def _build_segment(rd, meta, seen, comments, data_comments, rows, start_line):
         )
         fix = dev > NORM_KEEP
         q[fix] /= np.linalg.norm(q[fix], axis=1, keepdims=True)
-    kw = {}
-    att = meta["type"]
-    if att == "QUATERNION/DERIVATIVE":
-        kw["q_dot"] = quat(vals[:, 4:8])
-    elif att in ("QUATERNION/ANGVEL", "QUATERNION/RATE"):
-        kw["angvel_deg_s"] = vals[:, 4:7]
-        kw["angvel_frame"] = meta["rate_frame"]
-        att = "QUATERNION/ANGVEL"
-    del vals  # a QUATERNION segment's numbers are now all in q: freed before AemSegment copies
     a, b = seen["REF_FRAME_A"][0], seen["REF_FRAME_B"][0]
     if meta["swap"]:
         a, b = b, a
