@@ -16,7 +16,9 @@ from boresight.io import _kvn_stream
 from boresight.io.aem import read_aem
 from boresight.io.aem_reader import read_aem_with_lines
 
-N_LARGE = 200_000
+N_LARGE = (
+    50_000  # ~35 s under tracemalloc here; the whole-file reader peaked at ~67 MB on it, 9.8 MB streamed
+)
 DT = 0.0625  # a binary fraction: every epoch below is exact in float64, with no Decimal needed
 
 HEADER = """CCSDS_AEM_VERS = 2.0
