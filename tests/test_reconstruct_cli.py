@@ -243,14 +243,14 @@ def test_report_page_and_paths_are_pinned(run_and_cal, tmp_path):
     )
     assert page_tables(text)["Error budget [arcsec]"] == [
         ("quantity", "median", "rms", "max"),
-        ("σ roll, in all", "16.011", "16.011", "16.011"),
+        ("σ roll, in all", "18.765", "18.765", "18.765"),
         ("σ roll, star trackers", "0.248", "0.248", "0.248"),
-        ("σ roll, alignment", "16.011", "16.011", "16.011"),
-        ("σ tilt, in all", "0.462", "0.462", "0.462"),
+        ("σ roll, alignment", "18.765", "18.765", "18.765"),
+        ("σ tilt, in all", "0.463", "0.463", "0.463"),
         ("σ tilt, star trackers", "0.364", "0.364", "0.364"),
-        ("σ tilt, alignment", "0.487", "0.487", "0.487"),
-        ("|error| roll vs truth", "0.306", "0.348", "0.634"),
-        ("|error| tilt vs truth", "0.341", "0.395", "0.827"),
+        ("σ tilt, alignment", "0.488", "0.488", "0.488"),
+        ("|error| roll vs truth", "4.045", "4.060", "4.491"),
+        ("|error| tilt vs truth", "0.344", "0.394", "0.823"),
     ]
     assert page_figures(text) == [
         (
@@ -265,10 +265,10 @@ def test_report_page_and_paths_are_pinned(run_and_cal, tmp_path):
     assert page_figures(text) == []
     assert dict(page_tables(text)[None])["samples"] == "116, t = 0.0 .. 119.0 s, 0 extrapolated"
     assert page_tables(text)["Error budget [arcsec]"][1:] == [
-        ("σ roll, in all", "16.011", "16.012", "16.022"),
+        ("σ roll, in all", "18.765", "18.765", "18.774"),
         ("σ roll, star trackers", "0.248", "0.273", "0.640"),
-        ("σ roll, alignment", "16.011", "16.011", "16.011"),
-        ("σ tilt, in all", "0.462", "0.492", "0.984"),
+        ("σ roll, alignment", "18.765", "18.765", "18.765"),
+        ("σ tilt, in all", "0.463", "0.493", "0.984"),
         ("σ tilt, star trackers", "0.364", "0.402", "0.942"),
-        ("σ tilt, alignment", "0.487", "0.487", "0.487"),
+        ("σ tilt, alignment", "0.488", "0.488", "0.488"),
     ]

@@ -175,7 +175,8 @@ def test_pipeline_solves_equal_the_dense_solves(stages, monkeypatch, side):
             np.testing.assert_allclose(a.cross_factors, b.cross_factors, rtol=0, atol=rtol * scale)
     np.testing.assert_allclose(got["time_tags"].dt_s, ref["time_tags"].dt_s, rtol=1e-9)
     # rounding: the Woodbury step over the low-rank factors (mounts, time tags, slow errors and the
-    # residual motion's smoothing error, ~300 columns) loses a few more digits than the dense solve
+    # residual motion's smoothing error, 85-92 more columns here) loses a few more digits than the
+    # dense solve
     np.testing.assert_allclose(got["time_tags"].sigma_dt_s, ref["time_tags"].sigma_dt_s, rtol=5e-11)
 
 
