@@ -218,7 +218,7 @@ def _smoothed_models(run, cfg, specs, mounts, fused, limited, t, keep):
     # the factors need the full model's rate, so the model is built first and given them after
     sys_all, sys_summary = _systematics(run, cfg, specs, mounts, fused, t, model)
     systematics = _at(sys_all["full"], keep)
-    motion = declared_motion(run.instrument.scan)
+    motion = _declared_motion(run.instrument.scan)
     sys_summary.update(_motion_summary(motion))
     model = model.with_systematics(systematics).with_motion(motion)
     model_l = None
@@ -233,7 +233,7 @@ def _smoothed_models(run, cfg, specs, mounts, fused, limited, t, keep):
     return model, model_l, systematics, sys_summary
 
 
-def declared_motion(scan):
+def _declared_motion(scan):
     """The instrument file's residual-motion spectrum (``[scan] residual_*``), or None if not declared."""
     from ...calibration.smoothing_error import MotionSpectrum
 
