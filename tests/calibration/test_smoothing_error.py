@@ -8,11 +8,10 @@ of :class:`~boresight.smoothing.AttitudeSmoother` (its spline, its edge rule) at
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
 from boresight.attitude import compose, conj, quat_from_rotvec, rotvec_from_quat
 from boresight.calibration.attitude_errors import ClusterAttitudeModel, savgol_hat_rows
-from boresight.calibration.smoothing_error import MotionSpectrum, smoothing_error_factors
+from boresight.calibration.smoothing_error import MotionSpectrum, smoothing_error_factors, smoothing_transfer
 from boresight.constants import ARCSEC
 from boresight.errors import InputError
 from boresight.smoothing import AttitudeSmoother
@@ -21,6 +20,13 @@ RATE_HZ = 8.0
 SPAN_S = 200.0
 WINDOW = 401
 SPEC = MotionSpectrum(1.5 * ARCSEC, corner_hz=0.005, exponent=4.0, f_min_hz=0.0005, f_max_hz=0.2)
+
+
+def _factors(t, H, tq, spec=SPEC, per_query=3):
+    """Factors of ``per_query`` rows per query, the unit axes (or e1 alone with per_query = 1)."""
+    T = np.repeat(smoothing_transfer(t, H, tq, spec), per_query, axis=0)
+    F = np.tile(np.eye(3)[:per_query], (tq.size, 1))
+    return smoothing_error_factors([(T, F)])
 
 
 def _draw_motion(rng, n_terms=60):
@@ -41,8 +47,7 @@ def test_factors_match_the_real_smoother_error_on_simulated_motion():
     tq = np.array([3.1, 40.0, 40.6, 100.05, 101.2, 150.0, 196.9])  # edges, neighbours, mid-samples
     H = savgol_hat_rows(t, WINDOW, 3, tq)
     n = 3 * tq.size
-    terms = [(sp.kron(H, np.ones((3, 1)), format="csr"), np.repeat(tq, 3), np.tile(np.eye(3), (tq.size, 1)))]
-    L = smoothing_error_factors(t, terms, SPEC)
+    L = _factors(t, H, tq)
     model = L @ L.T
 
     runs = 300
@@ -73,16 +78,14 @@ def test_smoothing_error_grows_with_the_window_and_vanishes_without_motion():
     tq = np.array([300.0])
     rms = []
     for w in (121, 401, 801):
-        H = savgol_hat_rows(t, w, 3, tq)
-        L = smoothing_error_factors(t, [(H, tq, np.array([[1.0, 0.0, 0.0]]))], SPEC)
+        L = _factors(t, savgol_hat_rows(t, w, 3, tq), tq, per_query=1)
         rms.append(float(np.sqrt((L @ L.T)[0, 0])) / ARCSEC)
     assert rms[0] < rms[1] < rms[2]
     # the cubic's error on this spectrum (1.5" rms, 0.005 Hz corner): ~0.01", 0.08", 0.2"
     np.testing.assert_array_less([0.005, 0.05, 0.15], rms)
     np.testing.assert_array_less(rms, [0.03, 0.12, 0.3])
     still = MotionSpectrum(0.0, 0.005, 4.0, 0.0005, 0.2)
-    H = savgol_hat_rows(t, 401, 3, tq)
-    assert smoothing_error_factors(t, [(H, tq, np.array([[1.0, 0.0, 0.0]]))], still).shape == (1, 0)
+    assert _factors(t, savgol_hat_rows(t, 401, 3, tq), tq, still, per_query=1).shape == (1, 0)
 
 
 def test_the_cluster_model_carries_the_declared_motion_to_its_errors():
@@ -113,11 +116,7 @@ def test_many_rows_give_the_same_covariance_as_few():
     tq = np.linspace(2.0, 18.0, 40)
 
     def cov(q):
-        H = savgol_hat_rows(t, 41, 3, q)
-        terms = [
-            (sp.kron(H, np.ones((3, 1)), format="csr"), np.repeat(q, 3), np.tile(np.eye(3), (q.size, 1)))
-        ]
-        L = smoothing_error_factors(t, terms, SPEC)
+        L = _factors(t, savgol_hat_rows(t, 41, 3, q), q)
         return L @ L.T, L.shape
 
     many, shape = cov(tq)

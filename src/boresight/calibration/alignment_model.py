@@ -157,20 +157,18 @@ def motion_rows(G, C_VA, errors, *, drift=None, errors_e=None):
     n = 2 * K + (0 if drift is None else K)
     if errors.motion is None:
         return np.zeros((n, 0))
-    H2 = sp.kron(errors.H, np.ones((2, 1)), format="csr")  # the two tangent rows of each transit
-    tq2 = np.repeat(errors.t_query, 2)
-    F = GC.reshape(2 * K, 3)
-    terms = [(H2, tq2, F)]
-    if drift is not None:
-        pad = sp.csr_matrix((2 * K, errors.H.shape[1]))
-        zero_t, zero_F = np.zeros(2 * K), np.zeros((2 * K, 3))
+    T = errors.motion_transfer
+    T2, F = np.repeat(T, 2, axis=0), GC.reshape(2 * K, 3)  # the two tangent rows of each transit
+    terms = [(T2, F)]
+    if drift is not None:  # the drift rows: J_s e(t_k) + J_e e(t_e)
         terms = [
-            (sp.vstack([H2, errors.H]).tocsr(), np.concatenate([tq2, errors.t_query]),
-             np.vstack([F, drift.J_s])),
-            (sp.vstack([pad, errors_e.H]).tocsr(), np.concatenate([zero_t, errors_e.t_query]),
-             np.vstack([zero_F, drift.J_e])),
-        ]  # fmt: skip
-    return smoothing_error_factors(errors.t_samples, terms, errors.motion)
+            (np.vstack([T2, T]), np.vstack([F, drift.J_s])),
+            (
+                np.vstack([np.zeros_like(T2), errors_e.motion_transfer]),
+                np.vstack([np.zeros_like(F), drift.J_e]),
+            ),
+        ]
+    return smoothing_error_factors(terms)
 
 
 def symmetrize(a):

@@ -35,6 +35,7 @@ O(K · window) operations: ~10³ transits × 8000 samples take milliseconds.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,7 +45,7 @@ from ..errors import DataRangeError, InputError
 from ..smoothing import AttitudeSmoother
 from ..smoothing.savgol import check_savgol_args
 from ..smoothing.segments import check_times, segment_slices
-from .smoothing_error import MotionSpectrum
+from .smoothing_error import MotionSpectrum, smoothing_transfer
 
 __all__ = ["ClusterAttitudeModel", "SmoothedAttitudeErrors", "local_hat", "savgol_hat_rows"]
 
@@ -168,6 +169,15 @@ class SmoothedAttitudeErrors:
     S: np.ndarray | None = None
     t_samples: np.ndarray | None = None
     motion: MotionSpectrum | None = None
+
+    @cached_property
+    def motion_transfer(self):
+        """The smoother's error response to the declared motion at the queries (K × n_f, complex;
+        :func:`~.smoothing_error.smoothing_transfer`), computed once for every covariance built on
+        these queries; None without ``motion``."""
+        if self.motion is None:
+            return None
+        return smoothing_transfer(self.t_samples, self.H, self.t_query, self.motion)
 
     def raw_cov(self):
         """Sparse block-diagonal (3N × 3N) covariance of the raw sample errors (white part)."""

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["MotionSpectrum", "smoothing_error_factors"]
+__all__ = ["MotionSpectrum", "smoothing_error_factors", "smoothing_transfer"]
 
 _FREQ_CHUNK = 64  # grid frequencies per block: bounds the (touched samples × chunk) phase matrix
 _RANK_TOL = 1e-12  # eigenvalues below this fraction of the largest are dropped (round-off level)
@@ -102,50 +102,58 @@ def _keep(lam):
     return lam > _RANK_TOL * max(lam[-1], 0.0)
 
 
-def smoothing_error_factors(t_samples, terms, spectrum):
+def smoothing_transfer(t_samples, H, t_query, spectrum):
+    """``√Φ_m ĥ(t_k; f_m)`` of Eq. (M3) (K × n_f, complex): the smoother's error response at the
+    query times ``t_query`` (K,), ``H`` (csr, K × N) its weights there on the raw samples ``t_samples``.
+
+    The grid is the spectrum's over the samples' span (:meth:`MotionSpectrum.grid`), so every query
+    set of one cluster model shares it; no columns (K × 0) when there is nothing to propagate.
+    """
+    t = np.asarray(t_samples, dtype=np.float64)
+    t0 = t[0]
+    f_nyq = 0.5 / float(np.median(np.diff(t))) if t.size > 1 else np.inf
+    freqs, phi = spectrum.grid(t[-1] - t0, f_nyq)
+    K = H.shape[0]
+    if freqs.size == 0 or spectrum.sigma_rad == 0.0:
+        return np.zeros((K, 0), dtype=np.complex128)
+    touched = np.unique(H.indices)
+    Ht = H[:, touched]
+    ts, tq = t[touched] - t0, np.asarray(t_query, dtype=np.float64) - t0
+    out = np.empty((K, freqs.size), dtype=np.complex128)
+    for a in range(0, freqs.size, _FREQ_CHUNK):
+        w = 2.0 * np.pi * freqs[a : a + _FREQ_CHUNK]
+        h_hat = Ht @ np.exp(1j * np.outer(ts, w)) - np.exp(1j * np.outer(tq, w))
+        out[:, a : a + _FREQ_CHUNK] = h_hat * np.sqrt(phi[a : a + _FREQ_CHUNK])
+    return out
+
+
+def smoothing_error_factors(terms):
     """Factors L (n × r) of the smoothing error of n measurement rows, ``Cov = L Lᵀ`` (Eq. (M1)-(M3)).
 
     Parameters
     ----------
-    t_samples : ndarray, shape (N,)
-        Raw fused sample times [s] (the smoother's input).
-    terms : sequence of (H, t_query, F)
-        Each row ``r`` is ``Σ_terms F[r] · e(t_query[r])``: ``H`` (csr, n × N) the smoother's weights
-        at ``t_query`` (n,), ``F`` (n, 3) the row's sensitivity to the attitude error (A axes).
-    spectrum : MotionSpectrum
+    terms : sequence of (T, F)
+        Each row ``r`` is ``Σ_terms F[r] · e(t_r)``: ``T`` (n × n_f) the rows' transfer of
+        :func:`smoothing_transfer` (one grid for all terms), ``F`` (n, 3) the rows' sensitivity to
+        the attitude error (A axes).
 
     Returns
     -------
     ndarray, shape (n, r)
-        ``r ≤ min(n, 6 n_f)``; memory O(n r + n_f²) (rows are taken in blocks when n > 6 n_f).
+        ``r ≤ min(n, 6 n_f)``; memory O(n r + n_f²) beyond the transfers (rows are taken in blocks
+        when n > 6 n_f).
     """
-    t = np.asarray(t_samples, dtype=np.float64)
-    n = terms[0][0].shape[0]
-    t0 = t[0]
-    f_nyq = 0.5 / float(np.median(np.diff(t))) if t.size > 1 else np.inf
-    freqs, phi = spectrum.grid(t[-1] - t0, f_nyq)
-    if freqs.size == 0 or spectrum.sigma_rad == 0.0:
+    n, n_f = terms[0][0].shape
+    if n_f == 0:
         return np.zeros((n, 0))
-    touched = np.unique(np.concatenate([H.indices for H, _, _ in terms]))
-    parts = [(H[:, touched], np.asarray(tq, dtype=np.float64) - t0, np.asarray(F)) for H, tq, F in terms]
-    ts = t[touched] - t0
 
     def columns(rows):
-        """The factors ``[√Φ Re B, √Φ Im B]`` of Eq. (M3) for the rows ``rows`` (slice), all frequencies."""
-        blocks = []
-        for a in range(0, freqs.size, _FREQ_CHUNK):
-            w = 2.0 * np.pi * freqs[a : a + _FREQ_CHUNK]
-            E = np.exp(1j * np.outer(ts, w))  # (touched, c)
-            B = 0.0
-            for H, tq, F in parts:
-                h_hat = H[rows] @ E - np.exp(1j * np.outer(tq[rows], w))  # ĥ(t_q; f), (rows, c)
-                B = B + F[rows, :, None] * h_hat[:, None, :]
-            s = np.sqrt(phi[a : a + _FREQ_CHUNK])
-            m = B.shape[0]
-            blocks += [(B.real * s).reshape(m, -1), (B.imag * s).reshape(m, -1)]
-        return np.hstack(blocks)
+        """``[Re B, Im B]`` of Eq. (M3) for the rows ``rows`` (slice), ``B_r = Σ F_r T_r``."""
+        B = sum(np.asarray(F)[rows, :, None] * T[rows, None, :] for T, F in terms)
+        m = B.shape[0]
+        return np.hstack([B.real.reshape(m, -1), B.imag.reshape(m, -1)])
 
-    n_cols = 6 * freqs.size
+    n_cols = 6 * n_f
     if n <= n_cols:  # few rows: the row Gram
         X = columns(slice(0, n))
         lam, U = np.linalg.eigh(X @ X.T)
